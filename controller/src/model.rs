@@ -1,0 +1,566 @@
+//! The 4-DOF nominal UUV model of SPEC §2 (paper eqs. 1-8, Appendix D):
+//! continuous dynamics, analytic Jacobians, and an RK4 step with its Jacobians.
+//!
+//! State `X = [x, y, z, psi, u, v, w, r]` (NED position, heading, body
+//! velocities), input `U` = six thruster forces, `tau_d` = body-frame
+//! disturbance wrench.
+
+use crate::error::{self, ConfigError};
+use crate::thrusters::{Thrust, Thrusters, Wrench};
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// `[x, y, z, psi, u, v, w, r]`.
+pub type State = SVector<f64, 8>;
+/// d(state)/d(state).
+pub type StateJacobian = SMatrix<f64, 8, 8>;
+/// d(state)/d(thrust).
+pub type InputJacobian = SMatrix<f64, 8, 6>;
+
+/// Indices into [`State`], so code reads `x[PSI]` rather than `x[3]`.
+pub const X: usize = 0;
+pub const Y: usize = 1;
+pub const Z: usize = 2;
+pub const PSI: usize = 3;
+pub const U: usize = 4;
+pub const V: usize = 5;
+pub const W: usize = 6;
+pub const R: usize = 7;
+/// Channel names in state order, as used in files and reports.
+pub const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
+
+/// Hydrodynamic and rigid-body parameters (Appendix D). Added-mass derivatives
+/// carry their sign (negative); damping coefficients are positive magnitudes.
+/// The roll/pitch entries are not used by the 4-DOF model; they document the
+/// 6-DOF plant (MuJoCo) from the same source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelParams {
+    /// Rigid-body mass m, kg (116).
+    pub mass: f64,
+    /// Roll inertia Ix, kg m^2 (9.3; 6-DOF plant only).
+    pub ix: f64,
+    /// Pitch inertia Iy, kg m^2 (14.9; 6-DOF plant only).
+    pub iy: f64,
+    /// Yaw inertia Iz, kg m^2 (13.1).
+    pub iz: f64,
+    /// Surge added mass X_udot, kg (-167.6).
+    pub x_udot: f64,
+    /// Sway added mass Y_vdot, kg (-477.2).
+    pub y_vdot: f64,
+    /// Heave added mass Z_wdot, kg (-383).
+    pub z_wdot: f64,
+    /// Roll added inertia K_pdot, kg m^2 (-11.6; 6-DOF only).
+    pub k_pdot: f64,
+    /// Pitch added inertia M_qdot, kg m^2 (-15.5; 6-DOF only).
+    pub m_qdot: f64,
+    /// Yaw added inertia N_rdot, kg m^2 (-15.9).
+    pub n_rdot: f64,
+    /// Linear surge damping X_u, N s/m (26.9).
+    pub x_u: f64,
+    /// Linear sway damping Y_v, N s/m (35.8).
+    pub y_v: f64,
+    /// Linear heave damping Z_w, N s/m (0).
+    pub z_w: f64,
+    /// Linear roll damping K_p, N m s (3.0; 6-DOF only).
+    pub k_p: f64,
+    /// Linear pitch damping M_q, N m s (4.9; 6-DOF only).
+    pub m_q: f64,
+    /// Linear yaw damping N_r, N m s (3.5).
+    pub n_r: f64,
+    /// Quadratic surge damping X_|u|u, N s^2/m^2 (241.3).
+    pub x_uu: f64,
+    /// Quadratic sway damping Y_|v|v, N s^2/m^2 (503.8).
+    pub y_vv: f64,
+    /// Quadratic heave damping Z_|w|w, N s^2/m^2 (265.6).
+    pub z_ww: f64,
+    /// Quadratic roll damping K_|p|p, N m s^2 (101.6; 6-DOF only).
+    pub k_pp: f64,
+    /// Quadratic pitch damping M_|q|q, N m s^2 (59.9; 6-DOF only).
+    pub m_qq: f64,
+    /// Quadratic yaw damping N_|r|r, N m s^2 (76.9).
+    pub n_rr: f64,
+}
+
+impl Default for ModelParams {
+    fn default() -> Self {
+        Self {
+            mass: 116.0,
+            ix: 9.3,
+            iy: 14.9,
+            iz: 13.1,
+            x_udot: -167.6,
+            y_vdot: -477.2,
+            z_wdot: -383.0,
+            k_pdot: -11.6,
+            m_qdot: -15.5,
+            n_rdot: -15.9,
+            x_u: 26.9,
+            y_v: 35.8,
+            z_w: 0.0,
+            k_p: 3.0,
+            m_q: 4.9,
+            n_r: 3.5,
+            x_uu: 241.3,
+            y_vv: 503.8,
+            z_ww: 265.6,
+            k_pp: 101.6,
+            m_qq: 59.9,
+            n_rr: 76.9,
+        }
+    }
+}
+
+impl ModelParams {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, v) in [
+            ("mass", self.mass),
+            ("ix", self.ix),
+            ("iy", self.iy),
+            ("iz", self.iz),
+        ] {
+            error::positive(name, v)?;
+        }
+        for (name, v) in [
+            ("x_udot", self.x_udot),
+            ("y_vdot", self.y_vdot),
+            ("z_wdot", self.z_wdot),
+            ("k_pdot", self.k_pdot),
+            ("m_qdot", self.m_qdot),
+            ("n_rdot", self.n_rdot),
+        ] {
+            error::finite(name, v)?;
+        }
+        for (name, v) in [
+            ("x_u", self.x_u),
+            ("y_v", self.y_v),
+            ("z_w", self.z_w),
+            ("k_p", self.k_p),
+            ("m_q", self.m_q),
+            ("n_r", self.n_r),
+            ("x_uu", self.x_uu),
+            ("y_vv", self.y_vv),
+            ("z_ww", self.z_ww),
+            ("k_pp", self.k_pp),
+            ("m_qq", self.m_qq),
+            ("n_rr", self.n_rr),
+        ] {
+            error::non_negative(name, v)?;
+        }
+        // The effective inertia (rigid body minus added mass) must be positive.
+        for (name, v) in [
+            ("x_udot", self.mass - self.x_udot),
+            ("y_vdot", self.mass - self.y_vdot),
+            ("z_wdot", self.mass - self.z_wdot),
+            ("n_rdot", self.iz - self.n_rdot),
+        ] {
+            if v <= 0.0 {
+                return Err(ConfigError::new(
+                    name,
+                    format!("makes the effective inertia {v} <= 0 (needs m or Iz minus it > 0)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Diagonal of the 4-DOF inertia `M = diag(m - Xudot, m - Yvdot, m - Zwdot, Iz - Nrdot)`.
+    pub fn inertia(&self) -> [f64; 4] {
+        [
+            self.mass - self.x_udot,
+            self.mass - self.y_vdot,
+            self.mass - self.z_wdot,
+            self.iz - self.n_rdot,
+        ]
+    }
+
+    /// Linear damping `[Xu, Yv, Zw, Nr]`.
+    pub fn linear_damping(&self) -> [f64; 4] {
+        [self.x_u, self.y_v, self.z_w, self.n_r]
+    }
+
+    /// Quadratic damping `[X|u|u, Y|v|v, Z|w|w, N|r|r]`.
+    pub fn quadratic_damping(&self) -> [f64; 4] {
+        [self.x_uu, self.y_vv, self.z_ww, self.n_rr]
+    }
+}
+
+/// The nominal model with its thrusters; cheap to copy around, no allocation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Uuv {
+    params: ModelParams,
+    thrusters: Thrusters,
+    m: [f64; 4],
+    dl: [f64; 4],
+    dq: [f64; 4],
+    /// `d nudot / dU = M^-1 Theta`, constant.
+    b: InputJacobian,
+}
+
+impl Uuv {
+    pub fn new(params: ModelParams, thrusters: Thrusters) -> Result<Self, ConfigError> {
+        params.validate()?;
+        let m = params.inertia();
+        let mut b = InputJacobian::zeros();
+        for i in 0..4 {
+            for j in 0..6 {
+                b[(4 + i, j)] = thrusters.theta()[(i, j)] / m[i];
+            }
+        }
+        Ok(Self {
+            dl: params.linear_damping(),
+            dq: params.quadratic_damping(),
+            params,
+            thrusters,
+            m,
+            b,
+        })
+    }
+
+    pub fn params(&self) -> &ModelParams {
+        &self.params
+    }
+
+    pub fn thrusters(&self) -> &Thrusters {
+        &self.thrusters
+    }
+
+    /// Diagonal of M.
+    pub fn inertia(&self) -> [f64; 4] {
+        self.m
+    }
+
+    /// `C(nu) nu + D(nu) nu`, the velocity-dependent forces the thrust must overcome.
+    pub fn coriolis_damping(&self, nu: &[f64; 4]) -> Wrench {
+        let [u, v, w, r] = *nu;
+        let m = &self.m;
+        let d = |i: usize, s: f64| (self.dl[i] + self.dq[i] * s.abs()) * s;
+        Wrench::new(
+            -m[1] * v * r + d(0, u),
+            m[0] * u * r + d(1, v),
+            d(2, w),
+            (m[1] - m[0]) * u * v + d(3, r),
+        )
+    }
+
+    /// Continuous dynamics `Xdot = f(X, U, tau_d)` with a generalised body-frame force
+    /// `tau` already including thrust (used by controllers that reason in tau).
+    pub fn f_tau(&self, x: &State, tau: &Wrench) -> State {
+        let (s, c) = x[PSI].sin_cos();
+        let (u, v, w, r) = (x[U], x[V], x[W], x[R]);
+        let cd = self.coriolis_damping(&[u, v, w, r]);
+        State::from_column_slice(&[
+            u * c - v * s,
+            u * s + v * c,
+            w,
+            r,
+            (tau[0] - cd[0]) / self.m[0],
+            (tau[1] - cd[1]) / self.m[1],
+            (tau[2] - cd[2]) / self.m[2],
+            (tau[3] - cd[3]) / self.m[3],
+        ])
+    }
+
+    /// Continuous dynamics `Xdot = f(X, U, tau_d)`.
+    pub fn f(&self, x: &State, thrust: &Thrust, tau_d: &Wrench) -> State {
+        self.f_tau(x, &(self.thrusters.wrench(thrust) + tau_d))
+    }
+
+    /// `df/dX` (analytic). Does not depend on U or tau_d.
+    pub fn jacobian_x(&self, x: &State) -> StateJacobian {
+        let (s, c) = x[PSI].sin_cos();
+        let (u, v, w, r) = (x[U], x[V], x[W], x[R]);
+        let m = &self.m;
+        // d/ds of (dl + dq|s|) s = dl + 2 dq |s|.
+        let dd = |i: usize, s: f64| self.dl[i] + 2.0 * self.dq[i] * s.abs();
+        let mut a = StateJacobian::zeros();
+        a[(X, PSI)] = -u * s - v * c;
+        a[(X, U)] = c;
+        a[(X, V)] = -s;
+        a[(Y, PSI)] = u * c - v * s;
+        a[(Y, U)] = s;
+        a[(Y, V)] = c;
+        a[(Z, W)] = 1.0;
+        a[(PSI, R)] = 1.0;
+        a[(U, U)] = -dd(0, u) / m[0];
+        a[(U, V)] = m[1] * r / m[0];
+        a[(U, R)] = m[1] * v / m[0];
+        a[(V, U)] = -m[0] * r / m[1];
+        a[(V, V)] = -dd(1, v) / m[1];
+        a[(V, R)] = -m[0] * u / m[1];
+        a[(W, W)] = -dd(2, w) / m[2];
+        a[(R, U)] = -(m[1] - m[0]) * v / m[3];
+        a[(R, V)] = -(m[1] - m[0]) * u / m[3];
+        a[(R, R)] = -dd(3, r) / m[3];
+        a
+    }
+
+    /// `df/dU` (constant: `[0; M^-1 Theta]`).
+    pub fn jacobian_u(&self) -> &InputJacobian {
+        &self.b
+    }
+
+    /// One classical RK4 step of length `h` with U and tau_d held.
+    pub fn rk4(&self, x: &State, thrust: &Thrust, tau_d: &Wrench, h: f64) -> State {
+        let tau = self.thrusters.wrench(thrust) + tau_d;
+        self.rk4_tau(x, &tau, h)
+    }
+
+    /// One RK4 step with a constant generalised force `tau` (thrust plus disturbance).
+    pub fn rk4_tau(&self, x: &State, tau: &Wrench, h: f64) -> State {
+        let k1 = self.f_tau(x, tau);
+        let k2 = self.f_tau(&(x + k1 * (0.5 * h)), tau);
+        let k3 = self.f_tau(&(x + k2 * (0.5 * h)), tau);
+        let k4 = self.f_tau(&(x + k3 * h), tau);
+        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    }
+
+    /// RK4 step and its exact Jacobians `(x_next, d x_next/dx, d x_next/dU)`,
+    /// obtained by differentiating the four stages (chain rule through each).
+    pub fn rk4_with_jacobians(
+        &self,
+        x: &State,
+        thrust: &Thrust,
+        tau_d: &Wrench,
+        h: f64,
+    ) -> (State, StateJacobian, InputJacobian) {
+        let tau = self.thrusters.wrench(thrust) + tau_d;
+        let b = &self.b;
+        let eye = StateJacobian::identity();
+
+        let k1 = self.f_tau(x, &tau);
+        let a1 = self.jacobian_x(x);
+        let (k1x, k1u) = (a1, *b);
+
+        let x2 = x + k1 * (0.5 * h);
+        let a2 = self.jacobian_x(&x2);
+        let k2x = a2 * (eye + k1x * (0.5 * h));
+        let k2u = a2 * (k1u * (0.5 * h)) + b;
+        let k2 = self.f_tau(&x2, &tau);
+
+        let x3 = x + k2 * (0.5 * h);
+        let a3 = self.jacobian_x(&x3);
+        let k3x = a3 * (eye + k2x * (0.5 * h));
+        let k3u = a3 * (k2u * (0.5 * h)) + b;
+        let k3 = self.f_tau(&x3, &tau);
+
+        let x4 = x + k3 * h;
+        let a4 = self.jacobian_x(&x4);
+        let k4x = a4 * (eye + k3x * h);
+        let k4u = a4 * (k3u * h) + b;
+        let k4 = self.f_tau(&x4, &tau);
+
+        let w = h / 6.0;
+        let xn = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * w;
+        let ax = eye + (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * w;
+        let bu = (k1u + k2u * 2.0 + k3u * 2.0 + k4u) * w;
+        (xn, ax, bu)
+    }
+
+    /// Kinetic energy `0.5 nu' M nu` (added mass included).
+    pub fn kinetic_energy(&self, x: &State) -> f64 {
+        0.5 * (self.m[0] * x[U] * x[U]
+            + self.m[1] * x[V] * x[V]
+            + self.m[2] * x[W] * x[W]
+            + self.m[3] * x[R] * x[R])
+    }
+}
+
+impl Default for Uuv {
+    fn default() -> Self {
+        Self::new(ModelParams::default(), Thrusters::default())
+            .expect("default model parameters are valid")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rng(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn random_point(seed: &mut u64) -> (State, Thrust) {
+        let mut s = |scale: f64| (2.0 * rng(seed) - 1.0) * scale;
+        let x = State::from_column_slice(&[
+            s(20.0),
+            s(20.0),
+            s(10.0),
+            s(4.0),
+            s(2.5),
+            s(2.0),
+            s(2.0),
+            s(1.0),
+        ]);
+        let u = Thrust::from_fn(|_, _| s(500.0));
+        (x, u)
+    }
+
+    /// Relative agreement of an analytic Jacobian column with central differences.
+    /// Step 1e-6 on O(1) states gives a truncation error ~1e-12 and round-off
+    /// ~1e-10 relative to the entries; the |s|s kinks are avoided because a random
+    /// velocity is never within 1e-6 of 0. 1e-6 would catch any wrong coefficient.
+    fn assert_close(analytic: f64, numeric: f64, scale: f64, what: &str) {
+        let err = (analytic - numeric).abs() / scale.max(1e-3);
+        assert!(err < 1e-6, "{what}: analytic {analytic} numeric {numeric}");
+    }
+
+    #[test]
+    fn continuous_jacobians_match_finite_differences() {
+        let m = Uuv::default();
+        let zero = Wrench::zeros();
+        let mut seed = 7;
+        for _ in 0..100 {
+            let (x, u) = random_point(&mut seed);
+            let a = m.jacobian_x(&x);
+            let b = m.jacobian_u();
+            let scale = a.amax().max(b.amax());
+            for j in 0..8 {
+                let h = 1e-6;
+                let mut xp = x;
+                let mut xm = x;
+                xp[j] += h;
+                xm[j] -= h;
+                let d = (m.f(&xp, &u, &zero) - m.f(&xm, &u, &zero)) / (2.0 * h);
+                for i in 0..8 {
+                    assert_close(a[(i, j)], d[i], scale, &format!("A[{i},{j}]"));
+                }
+            }
+            for j in 0..6 {
+                let h = 1e-3;
+                let mut up = u;
+                let mut um = u;
+                up[j] += h;
+                um[j] -= h;
+                let d = (m.f(&x, &up, &zero) - m.f(&x, &um, &zero)) / (2.0 * h);
+                for i in 0..8 {
+                    assert_close(b[(i, j)], d[i], scale, &format!("B[{i},{j}]"));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rk4_jacobians_match_finite_differences() {
+        let m = Uuv::default();
+        let tau_d = Wrench::new(50.0, -30.0, 20.0, 5.0);
+        let mut seed = 11;
+        for _ in 0..100 {
+            let (x, u) = random_point(&mut seed);
+            let h = 0.01;
+            let (_, ax, bu) = m.rk4_with_jacobians(&x, &u, &tau_d, h);
+            let scale = 1.0;
+            for j in 0..8 {
+                let e = 1e-6;
+                let mut xp = x;
+                let mut xm = x;
+                xp[j] += e;
+                xm[j] -= e;
+                let d = (m.rk4(&xp, &u, &tau_d, h) - m.rk4(&xm, &u, &tau_d, h)) / (2.0 * e);
+                for i in 0..8 {
+                    assert_close(ax[(i, j)], d[i], scale, &format!("Ad[{i},{j}]"));
+                }
+            }
+            for j in 0..6 {
+                let e = 1e-3;
+                let mut up = u;
+                let mut um = u;
+                up[j] += e;
+                um[j] -= e;
+                let d = (m.rk4(&x, &up, &tau_d, h) - m.rk4(&x, &um, &tau_d, h)) / (2.0 * e);
+                // Bd entries are ~1e-4 (h / M); scale by that so 1e-6 stays relative.
+                for i in 0..8 {
+                    assert_close(bu[(i, j)], d[i], bu.amax(), &format!("Bd[{i},{j}]"));
+                }
+            }
+            let (xn, _, _) = m.rk4_with_jacobians(&x, &u, &tau_d, h);
+            assert_eq!(xn, m.rk4(&x, &u, &tau_d, h));
+        }
+    }
+
+    /// Simulate 60 s under a constant generalised force; the slowest channel
+    /// (heave, no linear damping) has a time constant below 3 s at these forces,
+    /// so the transient has decayed by far more than 1e-6.
+    fn steady_speed(axis: usize, force: f64) -> f64 {
+        let m = Uuv::default();
+        let mut tau = Wrench::zeros();
+        tau[axis] = force;
+        let mut x = State::zeros();
+        for _ in 0..6000 {
+            x = m.rk4_tau(&x, &tau, 0.01);
+        }
+        x[4 + axis]
+    }
+
+    #[test]
+    fn steady_speeds_match_damping_roots() {
+        let p = ModelParams::default();
+        let lin = p.linear_damping();
+        let quad = p.quadratic_damping();
+        for axis in 0..4 {
+            let forces: &[f64] = if axis == 3 {
+                &[10.0, 50.0, 100.0]
+            } else {
+                &[100.0, 500.0, 1000.0]
+            };
+            for &f in forces {
+                // Positive root of lin s + quad s^2 = f.
+                let root = (-lin[axis] + (lin[axis].powi(2) + 4.0 * quad[axis] * f).sqrt())
+                    / (2.0 * quad[axis]);
+                let s = steady_speed(axis, f);
+                assert!((s - root).abs() < 1e-6, "axis {axis} F {f}: {s} vs {root}");
+            }
+        }
+    }
+
+    #[test]
+    fn kinetic_energy_never_increases_unforced() {
+        let m = Uuv::default();
+        let mut seed = 3;
+        for _ in 0..20 {
+            let (mut x, _) = random_point(&mut seed);
+            let mut e = m.kinetic_energy(&x);
+            for _ in 0..2000 {
+                x = m.rk4_tau(&x, &Wrench::zeros(), 0.01);
+                let e2 = m.kinetic_energy(&x);
+                // C(nu) is skew and D >= 0, so dE/dt = -nu' D nu <= 0; RK4 adds
+                // O(h^5) error, far below the 1e-12 J allowance.
+                assert!(e2 <= e + 1e-12, "energy rose {e} -> {e2}");
+                e = e2;
+            }
+        }
+    }
+
+    #[test]
+    fn inertia_matches_spec() {
+        let m = Uuv::default().inertia();
+        for (a, b) in m.iter().zip([283.6, 593.2, 499.0, 29.0]) {
+            assert!((a - b).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn invalid_params_name_field() {
+        let p = ModelParams {
+            mass: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(p.validate().unwrap_err().field, "mass");
+        let p = ModelParams {
+            y_vv: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(p.validate().unwrap_err().field, "y_vv");
+        let p = ModelParams {
+            x_udot: 200.0,
+            ..Default::default()
+        };
+        assert_eq!(p.validate().unwrap_err().field, "x_udot");
+        let toml_err = serde_json::from_str::<ModelParams>(r#"{"mas": 3}"#).unwrap_err();
+        assert!(toml_err.to_string().contains("mas"));
+    }
+}
