@@ -59,3 +59,11 @@ mod tests {
         assert!((e - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-15);
     }
 }
+
+/// `a - b` for two states, with the heading difference wrapped to (-pi, pi]
+/// (tracking errors `X_d - X`, prediction deviations, quantizer residuals).
+pub fn state_difference(a: &crate::model::State, b: &crate::model::State) -> crate::model::State {
+    let mut d = a - b;
+    d[crate::model::PSI] = wrap_angle(d[crate::model::PSI]);
+    d
+}

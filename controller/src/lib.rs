@@ -8,7 +8,9 @@
 pub mod error;
 pub mod frames;
 pub mod model;
+pub mod nmpc;
 pub mod thrusters;
+pub mod trigger;
 
 pub use error::{ConfigError, Error};
 pub use model::{ModelParams, State, Uuv};

@@ -1,0 +1,182 @@
+//! Settings of the NMPC (SPEC §5), with the paper's values as defaults.
+
+use crate::error::{self, ConfigError};
+use serde::{Deserialize, Serialize};
+
+/// NMPC problem and SQP solver settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NmpcSettings {
+    /// Prediction horizon N in samples (default 5; 1..=200).
+    pub horizon: usize,
+    /// Sample period delta, s (default 0.01).
+    pub dt: f64,
+    /// Diagonal state weight Q on `e = X_d - X` (default [1e3, 2e3, 1e3, 2e4, 1e2, 1e2, 1e2, 1e2]).
+    pub q: [f64; 8],
+    /// Diagonal thrust weight R (default 1e-4 for each thruster).
+    pub r: [f64; 6],
+    /// Diagonal terminal weight P (default [2e5, 2e6, 2e5, 1e7, 10, 10, 10, 10]; the
+    /// paper lists seven entries, the eighth equals the other velocity weights).
+    pub p: [f64; 8],
+    /// Diagonal input-rate weight S on `U_k - U_{k-1}` (default 0: off, as in the paper).
+    pub s: [f64; 6],
+    /// Velocity box `[|u|, |v|, |w|, |r|]` in m/s and rad/s (default [2.5, 2, 2, 1]).
+    pub velocity_bounds: [f64; 4],
+    /// Terminal set level eps^2: `||e_N||_P^2 <= eps^2` (default 2, the paper's Omega_eps).
+    pub terminal_eps2: f64,
+    /// Linear penalty on the terminal-set slack (default 1e4; large enough to make the
+    /// soft constraint exact whenever it can be met).
+    pub terminal_slack_linear: f64,
+    /// Quadratic penalty on the terminal-set slack (default 1e2).
+    pub terminal_slack_quadratic: f64,
+    /// Linear penalty on the velocity-box slack (default 1e6).
+    pub box_slack_linear: f64,
+    /// Quadratic penalty on the velocity-box slack (default 1e6).
+    pub box_slack_quadratic: f64,
+    /// Disturbance bound d for the Gronwall tightening of the velocity box, in the
+    /// units of the state derivative (default 0: no tightening).
+    pub disturbance_bound: f64,
+    /// Lipschitz constant H of the dynamics used by the tightening, 1/s (default 1).
+    pub lipschitz: f64,
+    /// SQP stop tolerance on the step (max of |dx|, |dU|/Umax, |defect|) (default 1e-6).
+    pub kkt_tol: f64,
+    /// SQP iteration cap (default 10).
+    pub max_iter: usize,
+    /// Real-time iteration: exactly one QP per solve (default false).
+    pub rti: bool,
+    /// Backtracking line search on an l1 merit function instead of full steps (default false).
+    pub line_search: bool,
+    /// Interior-point tolerance of the QP solver (gap and feasibility) (default 1e-9).
+    pub qp_tol: f64,
+    /// Iteration cap of the QP solver (default 100).
+    pub qp_max_iter: u32,
+}
+
+impl Default for NmpcSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 5,
+            dt: 0.01,
+            q: [1e3, 2e3, 1e3, 2e4, 1e2, 1e2, 1e2, 1e2],
+            r: [1e-4; 6],
+            p: [2e5, 2e6, 2e5, 1e7, 10.0, 10.0, 10.0, 10.0],
+            s: [0.0; 6],
+            velocity_bounds: [2.5, 2.0, 2.0, 1.0],
+            terminal_eps2: 2.0,
+            terminal_slack_linear: 1e4,
+            terminal_slack_quadratic: 1e2,
+            box_slack_linear: 1e6,
+            box_slack_quadratic: 1e6,
+            disturbance_bound: 0.0,
+            lipschitz: 1.0,
+            kkt_tol: 1e-6,
+            max_iter: 10,
+            rti: false,
+            line_search: false,
+            qp_tol: 1e-9,
+            qp_max_iter: 100,
+        }
+    }
+}
+
+/// Largest horizon accepted (memory is sized up front from it).
+pub const MAX_HORIZON: usize = 200;
+
+impl NmpcSettings {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        error::int_in_range("horizon", self.horizon, 1, MAX_HORIZON)?;
+        error::in_range("dt", self.dt, 1e-4, 1.0)?;
+        error::all_positive("q", &self.q)?;
+        error::all_positive("r", &self.r)?;
+        error::all_positive("p", &self.p)?;
+        error::all_non_negative("s", &self.s)?;
+        error::all_positive("velocity_bounds", &self.velocity_bounds)?;
+        error::positive("terminal_eps2", self.terminal_eps2)?;
+        error::non_negative("terminal_slack_linear", self.terminal_slack_linear)?;
+        error::positive("terminal_slack_quadratic", self.terminal_slack_quadratic)?;
+        error::non_negative("box_slack_linear", self.box_slack_linear)?;
+        error::positive("box_slack_quadratic", self.box_slack_quadratic)?;
+        error::non_negative("disturbance_bound", self.disturbance_bound)?;
+        error::positive("lipschitz", self.lipschitz)?;
+        error::in_range("kkt_tol", self.kkt_tol, 1e-14, 1.0)?;
+        error::int_in_range("max_iter", self.max_iter, 1, 1000)?;
+        error::in_range("qp_tol", self.qp_tol, 1e-14, 1e-3)?;
+        if self.qp_max_iter == 0 {
+            return Err(ConfigError::new("qp_max_iter", "must be >= 1, got 0"));
+        }
+        // The tightened box must stay non-empty over the whole horizon.
+        for (i, &b) in self.velocity_bounds.iter().enumerate() {
+            let margin = self.tightening(self.horizon, 4 + i);
+            if margin >= b {
+                return Err(ConfigError::new(
+                    "disturbance_bound",
+                    format!(
+                        "tightens velocity_bounds[{i}] = {b} by {margin:.4} at the horizon end, \
+                         leaving an empty box; lower it or the horizon"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Gronwall tightening of state channel `channel` at prediction step `k` (paper
+    /// eq. 21): a deviation whose P-norm grows as `d sqrt(lmax(P)) / H (e^{H k dt} - 1)`
+    /// bounds the channel's own deviation by that over `sqrt(P_ii)`.
+    pub fn tightening(&self, k: usize, channel: usize) -> f64 {
+        if self.disturbance_bound == 0.0 {
+            return 0.0;
+        }
+        let lmax = self.p.iter().cloned().fold(0.0, f64::max);
+        let h = self.lipschitz;
+        let r = self.disturbance_bound * lmax.sqrt() / h * ((h * k as f64 * self.dt).exp() - 1.0);
+        r / self.p[channel].sqrt()
+    }
+
+    /// `V(e) = ||e||_P^2` with the terminal weight (the dual-mode switch uses it too).
+    pub fn terminal_value(&self, e: &crate::State) -> f64 {
+        e.iter()
+            .zip(self.p.iter())
+            .map(|(ei, pi)| pi * ei * ei)
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_paper_values() {
+        let s = NmpcSettings::default();
+        s.validate().unwrap();
+        assert_eq!(s.horizon, 5);
+        assert_eq!(s.p[7], 10.0);
+        assert_eq!(s.tightening(5, 4), 0.0);
+    }
+
+    #[test]
+    fn invalid_values_name_field() {
+        let bad = |f: fn(&mut NmpcSettings)| {
+            let mut s = NmpcSettings::default();
+            f(&mut s);
+            s.validate().unwrap_err().field
+        };
+        assert_eq!(bad(|s| s.horizon = 0), "horizon");
+        assert_eq!(bad(|s| s.q[2] = 0.0), "q[2]");
+        assert_eq!(bad(|s| s.p[0] = -1.0), "p[0]");
+        assert_eq!(bad(|s| s.dt = f64::NAN), "dt");
+        assert_eq!(bad(|s| s.disturbance_bound = 1e3), "disturbance_bound");
+    }
+
+    #[test]
+    fn tightening_grows_with_horizon() {
+        let s = NmpcSettings {
+            disturbance_bound: 0.01,
+            ..Default::default()
+        };
+        s.validate().unwrap();
+        let (a, b) = (s.tightening(1, 4), s.tightening(5, 4));
+        assert!(a > 0.0 && b > 4.9 * a, "{a} {b}");
+    }
+}

@@ -1,0 +1,389 @@
+//! The SQP loop of the NMPC (SPEC §5): multiple shooting over RK4, Gauss-Newton
+//! Hessian (the cost is quadratic, so its Hessian is exact; the dynamics'
+//! curvature is dropped), warm start from the shifted previous plan, a step-size
+//! based KKT stop, an iteration cap, and a real-time-iteration mode.
+//!
+//! All buffers are sized at construction; a solve allocates nothing of ours.
+
+use super::qp::{Linearization, QpOutcome, StageQp};
+use super::settings::NmpcSettings;
+use crate::error::ConfigError;
+use crate::frames::state_difference;
+use crate::model::{InputJacobian, State, StateJacobian, Uuv};
+use crate::thrusters::{Thrust, Wrench};
+use clarabel::solver::SolverStatus;
+
+/// Why a solve did not produce a plan (the caller falls back, SPEC §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SolveFailure {
+    /// The QP solver ended with a status other than solved.
+    Qp(SolverStatus),
+    /// A non-finite number appeared in the step or the plan.
+    NonFinite,
+}
+
+impl std::fmt::Display for SolveFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SolveFailure::Qp(s) => write!(f, "QP status {s:?}"),
+            SolveFailure::NonFinite => write!(f, "non-finite numbers in the SQP iterate"),
+        }
+    }
+}
+
+/// Statistics of a successful solve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolveInfo {
+    /// SQP iterations (QPs solved).
+    pub iterations: usize,
+    /// Interior-point iterations summed over the QPs.
+    pub qp_iterations: u32,
+    /// Last step measure (max of |dx|, |dU|/Umax, |defect|).
+    pub kkt: f64,
+    /// Whether the KKT tolerance was met (always false in RTI mode after one QP
+    /// unless the first step was already below it).
+    pub converged: bool,
+    /// NLP cost of the plan.
+    pub cost: f64,
+    /// Terminal-set slack (> 0: the terminal constraint is softened).
+    pub terminal_slack: f64,
+    /// Velocity-box slack.
+    pub box_slack: f64,
+}
+
+/// Nonlinear MPC over the nominal model.
+pub struct Nmpc {
+    settings: NmpcSettings,
+    model: Uuv,
+    qp: StageQp,
+    refs: Vec<State>,
+    xs: Vec<State>,
+    us: Vec<Thrust>,
+    errors: Vec<State>,
+    a: Vec<StateJacobian>,
+    b: Vec<InputJacobian>,
+    defects: Vec<State>,
+    trial_xs: Vec<State>,
+    trial_us: Vec<Thrust>,
+    plan_xs: Vec<State>,
+    plan_us: Vec<Thrust>,
+    has_plan: bool,
+}
+
+impl Nmpc {
+    pub fn new(settings: NmpcSettings, model: Uuv) -> Result<Self, ConfigError> {
+        settings.validate()?;
+        let n = settings.horizon;
+        Ok(Self {
+            qp: StageQp::new(&settings),
+            refs: vec![State::zeros(); n + 1],
+            xs: vec![State::zeros(); n + 1],
+            us: vec![Thrust::zeros(); n],
+            errors: vec![State::zeros(); n + 1],
+            a: vec![StateJacobian::zeros(); n],
+            b: vec![InputJacobian::zeros(); n],
+            defects: vec![State::zeros(); n],
+            trial_xs: vec![State::zeros(); n + 1],
+            trial_us: vec![Thrust::zeros(); n],
+            plan_xs: vec![State::zeros(); n + 1],
+            plan_us: vec![Thrust::zeros(); n],
+            has_plan: false,
+            settings,
+            model,
+        })
+    }
+
+    pub fn settings(&self) -> &NmpcSettings {
+        &self.settings
+    }
+
+    pub fn horizon(&self) -> usize {
+        self.settings.horizon
+    }
+
+    pub fn model(&self) -> &Uuv {
+        &self.model
+    }
+
+    /// The reference `X_d(t + k dt)`, k = 0..=N, for the next solve; fill before `solve`.
+    pub fn references_mut(&mut self) -> &mut [State] {
+        &mut self.refs
+    }
+
+    /// Predicted states `Xhat*(t_k + j dt | t_k)`, j = 0..=N, of the last successful solve
+    /// (the nominal model rolled out under the planned thrust).
+    pub fn predicted_states(&self) -> &[State] {
+        &self.plan_xs
+    }
+
+    /// Planned thrusts `U*(j | t_k)`, j = 0..N-1, of the last successful solve.
+    pub fn planned_thrust(&self) -> &[Thrust] {
+        &self.plan_us
+    }
+
+    pub fn has_plan(&self) -> bool {
+        self.has_plan
+    }
+
+    /// Forget the previous plan (the next solve starts cold).
+    pub fn reset(&mut self) {
+        self.has_plan = false;
+    }
+
+    /// Solve from the measured state `x0`. The initial guess is the previous plan
+    /// shifted by `shift` ticks (cold: zero thrust), rolled out from `x0`.
+    /// `u_prev` is the thrust applied just before (for the rate weight).
+    /// On failure the previous plan is kept untouched.
+    pub fn solve(
+        &mut self,
+        x0: &State,
+        u_prev: &Thrust,
+        shift: usize,
+    ) -> Result<SolveInfo, SolveFailure> {
+        let n = self.settings.horizon;
+        let u_max = self.model.thrusters().u_max();
+        if !x0.iter().all(|v| v.is_finite()) || !self.refs.iter().flatten().all(|v| v.is_finite()) {
+            return Err(SolveFailure::NonFinite);
+        }
+        for k in 0..n {
+            self.us[k] = if self.has_plan {
+                self.plan_us[(k + shift).min(n - 1)]
+            } else {
+                Thrust::zeros()
+            };
+        }
+        rollout(&self.model, self.settings.dt, x0, &self.us, &mut self.xs);
+
+        let max_iter = if self.settings.rti {
+            1
+        } else {
+            self.settings.max_iter
+        };
+        let mut info = SolveInfo::default();
+        let mut converged = false;
+        for _ in 0..max_iter {
+            self.linearize();
+            let outcome: QpOutcome = self.qp.solve(&Linearization {
+                x0,
+                xs: &self.xs,
+                us: &self.us,
+                errors: &self.errors,
+                a: &self.a,
+                b: &self.b,
+                defects: &self.defects,
+                u_prev,
+                u_max,
+            });
+            info.iterations += 1;
+            info.qp_iterations += outcome.iterations;
+            if !outcome.solved() {
+                return Err(SolveFailure::Qp(outcome.status));
+            }
+            let step = self.qp.solution();
+            if !step.iter().all(|v| v.is_finite()) {
+                return Err(SolveFailure::NonFinite);
+            }
+            let layout = self.qp.layout();
+            let mut measure = self
+                .defects
+                .iter()
+                .flatten()
+                .fold(0.0_f64, |m, v| m.max(v.abs()));
+            for k in 0..=n {
+                for i in 0..8 {
+                    measure = measure.max(step[layout.x(k) + i].abs());
+                }
+            }
+            for k in 0..n {
+                for i in 0..6 {
+                    measure = measure.max(step[layout.u(k) + i].abs() / u_max);
+                }
+            }
+            info.kkt = measure;
+            info.terminal_slack = step[layout.s_term()].max(0.0);
+            info.box_slack = step[layout.s_box()].max(0.0);
+            let alpha = if self.settings.line_search {
+                self.line_search()
+            } else {
+                1.0
+            };
+            self.apply_step(alpha);
+            if measure <= self.settings.kkt_tol {
+                converged = true;
+                break;
+            }
+        }
+        info.converged = converged;
+        // Thrust bounds hold up to the QP tolerance; clip the rounding away.
+        for u in self.us.iter_mut() {
+            u.iter_mut().for_each(|v| *v = v.clamp(-u_max, u_max));
+        }
+        rollout(
+            &self.model,
+            self.settings.dt,
+            x0,
+            &self.us,
+            &mut self.trial_xs,
+        );
+        if !self.trial_xs.iter().flatten().all(|v| v.is_finite()) {
+            return Err(SolveFailure::NonFinite);
+        }
+        info.cost = self.cost(&self.trial_xs, &self.us, u_prev);
+        self.plan_xs.copy_from_slice(&self.trial_xs);
+        self.plan_us.copy_from_slice(&self.us);
+        self.has_plan = true;
+        Ok(info)
+    }
+
+    fn linearize(&mut self) {
+        let n = self.settings.horizon;
+        let zero = Wrench::zeros();
+        for k in 0..n {
+            let (f, a, b) =
+                self.model
+                    .rk4_with_jacobians(&self.xs[k], &self.us[k], &zero, self.settings.dt);
+            self.a[k] = a;
+            self.b[k] = b;
+            self.defects[k] = f - self.xs[k + 1];
+        }
+        for k in 0..=n {
+            self.errors[k] = state_difference(&self.refs[k], &self.xs[k]);
+        }
+    }
+
+    fn apply_step(&mut self, alpha: f64) {
+        let layout = self.qp.layout();
+        let step = self.qp.solution();
+        for (k, x) in self.xs.iter_mut().enumerate() {
+            for i in 0..8 {
+                x[i] += alpha * step[layout.x(k) + i];
+            }
+        }
+        for (k, u) in self.us.iter_mut().enumerate() {
+            for i in 0..6 {
+                u[i] += alpha * step[layout.u(k) + i];
+            }
+        }
+    }
+
+    /// Backtracking on the l1 merit `J + mu sum |defects|`.
+    fn line_search(&mut self) -> f64 {
+        const MU: f64 = 1e6;
+        let layout = self.qp.layout();
+        let u_prev = Thrust::zeros();
+        let merit = |nm: &Nmpc, xs: &[State], us: &[Thrust]| {
+            let mut viol = 0.0;
+            for k in 0..nm.settings.horizon {
+                let f = nm
+                    .model
+                    .rk4(&xs[k], &us[k], &Wrench::zeros(), nm.settings.dt);
+                viol += (f - xs[k + 1]).abs().sum();
+            }
+            nm.cost(xs, us, &u_prev) + MU * viol
+        };
+        let phi0 = merit(self, &self.xs, &self.us);
+        let mut alpha = 1.0;
+        for _ in 0..8 {
+            let step = self.qp.solution();
+            for k in 0..self.xs.len() {
+                for i in 0..8 {
+                    self.trial_xs[k][i] = self.xs[k][i] + alpha * step[layout.x(k) + i];
+                }
+            }
+            for k in 0..self.us.len() {
+                for i in 0..6 {
+                    self.trial_us[k][i] = self.us[k][i] + alpha * step[layout.u(k) + i];
+                }
+            }
+            if merit(self, &self.trial_xs, &self.trial_us) <= phi0 {
+                return alpha;
+            }
+            alpha *= 0.5;
+        }
+        alpha
+    }
+
+    /// The NLP objective of a state/thrust sequence against the current references.
+    pub fn cost(&self, xs: &[State], us: &[Thrust], u_prev: &Thrust) -> f64 {
+        let st = &self.settings;
+        let n = st.horizon;
+        let mut j = 0.0;
+        for k in 0..n {
+            let e = state_difference(&self.refs[k], &xs[k]);
+            let du = us[k] - if k == 0 { u_prev } else { &us[k - 1] };
+            for i in 0..8 {
+                j += st.dt * st.q[i] * e[i] * e[i];
+            }
+            for i in 0..6 {
+                j += st.dt * (st.r[i] * us[k][i] * us[k][i] + st.s[i] * du[i] * du[i]);
+            }
+        }
+        let e = state_difference(&self.refs[n], &xs[n]);
+        j + st.terminal_value(&e)
+    }
+}
+
+/// `xs[0] = x0`, `xs[k+1] = F(xs[k], us[k])` on the nominal model.
+fn rollout(model: &Uuv, dt: f64, x0: &State, us: &[Thrust], xs: &mut [State]) {
+    xs[0] = *x0;
+    for k in 0..us.len() {
+        xs[k + 1] = model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reference moving at constant body speed `speed` on heading `psi`
+    /// (a trajectory the nominal model can follow exactly with constant thrust).
+    fn straight_line(t: f64, speed: f64, psi: f64) -> State {
+        let (s, c) = psi.sin_cos();
+        State::from_column_slice(&[speed * t * c, speed * t * s, 0.5, psi, speed, 0.0, 0.0, 0.0])
+    }
+
+    fn closed_loop(settings: NmpcSettings, steps: usize, x0: State) -> (Nmpc, State, State) {
+        let model = Uuv::default();
+        let mut nmpc = Nmpc::new(settings.clone(), model.clone()).unwrap();
+        let mut x = x0;
+        let mut u = Thrust::zeros();
+        for k in 0..steps {
+            let t = k as f64 * settings.dt;
+            for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
+                *r = straight_line(t + j as f64 * settings.dt, 0.5, 0.7);
+            }
+            nmpc.solve(&x, &u, 1).unwrap();
+            u = nmpc.planned_thrust()[0];
+            assert!(u.amax() <= 500.0);
+            x = model.rk4(&x, &u, &Wrench::zeros(), settings.dt);
+        }
+        let t = steps as f64 * settings.dt;
+        (nmpc, x, straight_line(t, 0.5, 0.7))
+    }
+
+    #[test]
+    fn tracks_a_straight_line_from_an_offset() {
+        let mut x0 = straight_line(0.0, 0.5, 0.7);
+        x0[0] += 0.05;
+        x0[1] -= 0.05;
+        x0[4] = 0.0;
+        let (_, x, xd) = closed_loop(NmpcSettings::default(), 500, x0);
+        let e = state_difference(&xd, &x);
+        // 5 s after a 7 cm offset the exact-feedback NMPC has converged; 1 mm
+        // would not be reached by a mis-signed gradient or a stale Jacobian.
+        assert!(e.fixed_rows::<3>(0).norm() < 1e-3, "error {e:?}");
+    }
+
+    #[test]
+    fn rti_tracks_too() {
+        let settings = NmpcSettings {
+            rti: true,
+            ..Default::default()
+        };
+        let mut x0 = straight_line(0.0, 0.5, 0.7);
+        x0[4] = 0.0;
+        let (_, x, xd) = closed_loop(settings, 500, x0);
+        let e = state_difference(&xd, &x);
+        assert!(e.fixed_rows::<3>(0).norm() < 1e-3, "error {e:?}");
+    }
+}
