@@ -8,8 +8,10 @@
 pub mod error;
 pub mod frames;
 pub mod model;
+pub mod quantizer;
 pub mod thrusters;
 
 pub use error::{ConfigError, Error};
 pub use model::{ModelParams, State, Uuv};
+pub use quantizer::{Level, Quantizer, QuantizerSettings};
 pub use thrusters::{Thrust, ThrusterParams, Thrusters, Wrench};
