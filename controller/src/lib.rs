@@ -9,9 +9,11 @@ pub mod error;
 pub mod frames;
 pub mod model;
 pub mod nmpc;
+pub mod quantizer;
 pub mod thrusters;
 pub mod trigger;
 
 pub use error::{ConfigError, Error};
 pub use model::{ModelParams, State, Uuv};
+pub use quantizer::{Level, Quantizer, QuantizerSettings};
 pub use thrusters::{Thrust, ThrusterParams, Thrusters, Wrench};
