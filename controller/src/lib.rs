@@ -6,6 +6,7 @@
 //! frame, FRD body frame, SI units, headings wrapped to (-pi, pi].
 
 pub mod error;
+pub mod feedback;
 pub mod frames;
 pub mod model;
 pub mod nmpc;

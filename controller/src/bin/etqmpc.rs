@@ -1,1 +1,432 @@
-fn main() {}
+//! `etqmpc`: plan, run and compare the docking controllers of the paper.
+//!
+//! ```text
+//! etqmpc plan  --case 1|2 [--config FILE]
+//! etqmpc dock  --case 1|2 [--controller etqmpc|mpc|bsc|all] [--config FILE]
+//!              [--frame absolute|dock_relative|error] [--exact] --out DIR
+//! etqmpc sweep --case 1|2 --sigma 0.001,0.002,... [--config FILE] --out DIR
+//! etqmpc study --case 1|2 [--config FILE] --out DIR
+//! ```
+
+use controller::config::load_scenario;
+use controller::docking::ControllerKind;
+use controller::feedback::QuantFrame;
+use controller::metrics::Metrics;
+use controller::model::STATE_NAMES;
+use controller::paper;
+use controller::planner::DockingPlan;
+use controller::scenario::{Run, Scenario};
+use controller::trigger::TriggerWeight;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+const USAGE: &str = "usage:
+  etqmpc plan  --case 1|2 [--config FILE]
+  etqmpc dock  --case 1|2 [--controller etqmpc|mpc|bsc|all] [--config FILE]
+               [--frame absolute|dock_relative|error] [--exact] --out DIR
+  etqmpc sweep --case 1|2 --sigma S1,S2,... [--config FILE] --out DIR
+  etqmpc study --case 1|2 [--config FILE] --out DIR";
+
+/// Parsed command line: the subcommand and its `--flag value` options.
+struct Args {
+    command: String,
+    options: BTreeMap<String, String>,
+    flags: Vec<String>,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut it = std::env::args().skip(1);
+    let command = it.next().ok_or("missing command")?;
+    let mut options = BTreeMap::new();
+    let mut flags = Vec::new();
+    while let Some(a) = it.next() {
+        let name = a
+            .strip_prefix("--")
+            .ok_or_else(|| format!("unexpected argument `{a}`"))?
+            .to_string();
+        if name == "exact" {
+            flags.push(name);
+            continue;
+        }
+        let value = it.next().ok_or_else(|| format!("--{name} needs a value"))?;
+        options.insert(name, value);
+    }
+    Ok(Args {
+        command,
+        options,
+        flags,
+    })
+}
+
+impl Args {
+    fn check_known(&self, known: &[&str]) -> Result<(), String> {
+        for k in self.options.keys().chain(self.flags.iter()) {
+            if !known.contains(&k.as_str()) {
+                return Err(format!(
+                    "unknown option --{k} for `{}` (allowed: {})",
+                    self.command,
+                    known.iter().map(|k| format!("--{k}")).collect::<Vec<_>>().join(", ")
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn out_dir(&self) -> Result<PathBuf, String> {
+        self.options
+            .get("out")
+            .map(PathBuf::from)
+            .ok_or_else(|| "--out DIR is required".to_string())
+    }
+
+    /// The scenario: built-in case, optionally overridden by a file.
+    fn scenario(&self) -> Result<Scenario, String> {
+        let case: u8 = match self.options.get("case") {
+            None => 1,
+            Some(c) => c
+                .parse()
+                .ok()
+                .filter(|c| (1..=2).contains(c))
+                .ok_or_else(|| format!("--case must be 1 or 2, got `{c}`"))?,
+        };
+        let mut s = match self.options.get("config") {
+            Some(path) => {
+                let file = load_scenario(Path::new(path))?;
+                if self.options.contains_key("case") && file.case != case {
+                    return Err(format!(
+                        "--case {case} contradicts `case = {}` in {path}",
+                        file.case
+                    ));
+                }
+                file
+            }
+            None => Scenario::case(case).map_err(|e| e.to_string())?,
+        };
+        if let Some(f) = self.options.get("frame") {
+            s.controller.feedback.frame = parse_frame(f)?;
+        }
+        s.validate().map_err(|e| e.to_string())?;
+        Ok(s)
+    }
+}
+
+fn parse_frame(f: &str) -> Result<QuantFrame, String> {
+    match f {
+        "absolute" => Ok(QuantFrame::Absolute),
+        "dock_relative" => Ok(QuantFrame::DockRelative),
+        "error" => Ok(QuantFrame::Error),
+        _ => Err(format!(
+            "--frame must be absolute, dock_relative or error, got `{f}`"
+        )),
+    }
+}
+
+fn main() -> ExitCode {
+    let result = parse_args().and_then(|args| match args.command.as_str() {
+        "plan" => cmd_plan(&args),
+        "dock" => cmd_dock(&args),
+        "sweep" => cmd_sweep(&args),
+        "study" => cmd_study(&args),
+        "-h" | "--help" | "help" => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        other => Err(format!("unknown command `{other}`")),
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("etqmpc: {e}\n{USAGE}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn cmd_plan(args: &Args) -> Result<(), String> {
+    args.check_known(&["case", "config"])?;
+    let s = args.scenario()?;
+    let x0 = controller::State::from(s.uuv0);
+    let plan =
+        DockingPlan::plan(&s.controller.planner, &x0, &s.dock).map_err(|e| e.to_string())?;
+    let sum = plan.summary();
+    println!("Case {} docking reference (SPEC §4, §9)", s.case);
+    println!("  straight-line distance  {:8.3} m", sum.distance);
+    println!("  path length             {:8.3} m", sum.path_length);
+    println!(
+        "  peak reference speed    {:8.3} m/s at t = {:.2} s",
+        sum.peak_speed, sum.peak_speed_time
+    );
+    println!("  docking time Td         {:8.3} s", sum.duration);
+    println!("  snap cost               {:8.3e}", plan.snap_cost());
+    Ok(())
+}
+
+/// Run labelled (kind, exact) pairs on two threads; results keep the input order.
+fn run_all(s: &Scenario, jobs: &[(ControllerKind, bool)]) -> Result<Vec<Run>, String> {
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).max(1);
+    let mut results: Vec<Option<Result<Run, String>>> = (0..jobs.len()).map(|_| None).collect();
+    for chunk in (0..jobs.len()).collect::<Vec<_>>().chunks(threads) {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = chunk
+                .iter()
+                .map(|&i| {
+                    let (kind, exact) = jobs[i];
+                    (i, scope.spawn(move || s.run(kind, exact).map_err(|e| e.to_string())))
+                })
+                .collect();
+            for (i, h) in handles {
+                results[i] = Some(h.join().unwrap_or_else(|_| Err("a run panicked".into())));
+            }
+        });
+    }
+    results.into_iter().map(|r| r.expect("every job ran")).collect()
+}
+
+fn cmd_dock(args: &Args) -> Result<(), String> {
+    args.check_known(&["case", "config", "controller", "out", "frame", "exact"])?;
+    let s = args.scenario()?;
+    let out = args.out_dir()?;
+    let exact = args.flags.iter().any(|f| f == "exact");
+    let which = args.options.get("controller").map_or("all", String::as_str);
+    let jobs: Vec<(ControllerKind, bool)> = if which == "all" {
+        let mut j: Vec<_> = ControllerKind::ALL.iter().map(|&k| (k, exact)).collect();
+        if !exact {
+            j.extend(ControllerKind::ALL.iter().map(|&k| (k, true)));
+        }
+        j
+    } else {
+        let k = ControllerKind::parse(which).ok_or_else(|| {
+            format!("--controller must be etqmpc, mpc, bsc or all, got `{which}`")
+        })?;
+        vec![(k, exact)]
+    };
+    println!("Case {}: running {} controller run(s) of {} steps ...", s.case, jobs.len(), s.steps());
+    let runs = run_all(&s, &jobs)?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut controllers = serde_json::Map::new();
+    for r in &runs {
+        let path = out.join(format!("{}.csv", r.label()));
+        std::fs::write(&path, r.csv()).map_err(|e| format!("{}: {e}", path.display()))?;
+        controllers.insert(r.label(), serde_json::to_value(&r.metrics).expect("serialisable"));
+    }
+    let summary = json!({
+        "case": s.case,
+        "steps": s.steps(),
+        "dt": s.dt(),
+        "controllers": controllers,
+        "paper": paper_json(s.case),
+    });
+    write_json(&out.join("summary.json"), &summary)?;
+    print_tables(s.case, &runs);
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn paper_json(case: u8) -> Value {
+    let mut m = serde_json::Map::new();
+    for c in ["etqmpc", "mpc", "bsc"] {
+        let mse = paper::mse(case, c).map(|v| {
+            STATE_NAMES
+                .iter()
+                .zip(v)
+                .map(|(n, x)| (n.to_string(), json!(x)))
+                .collect::<serde_json::Map<_, _>>()
+        });
+        m.insert(c.into(), json!({"mse": mse, "solves": paper::solves(case, c)}));
+    }
+    Value::Object(m)
+}
+
+fn write_json(path: &Path, v: &Value) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(v).expect("serialisable");
+    std::fs::write(path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn print_tables(case: u8, runs: &[Run]) {
+    let table = if case == 1 { 1 } else { 2 };
+    println!("\nTable {table} (Case {case}): MSE per channel, ours beside the paper's");
+    print!("{:<14}", "controller");
+    for n in STATE_NAMES {
+        print!("{n:>11}");
+    }
+    println!();
+    for r in runs {
+        print!("{:<14}", r.label());
+        for n in STATE_NAMES {
+            print!("{:>11.3e}", r.metrics.mse[n]);
+        }
+        println!();
+        if !r.exact {
+            if let Some(p) = paper::mse(case, r.kind.as_str()) {
+                print!("{:<14}", "  paper");
+                for v in p {
+                    print!("{v:>11.3e}");
+                }
+                println!();
+            }
+        }
+    }
+    println!("\nTable 3 (Case {case}): solves, final errors, thrust");
+    println!(
+        "{:<14}{:>8}{:>8}{:>12}{:>12}{:>10}{:>10}{:>9}{:>12}",
+        "controller", "solves", "paper", "pos err m", "vel err m/s", "max|U| N", "failures", "local", "bits/s"
+    );
+    let mpc_solves = runs.iter().find(|r| r.label() == "mpc").map(|r| r.metrics.solves);
+    for r in runs {
+        let m: &Metrics = &r.metrics;
+        let paper = if r.exact {
+            None
+        } else {
+            paper::solves(case, r.kind.as_str())
+        };
+        println!(
+            "{:<14}{:>8}{:>8}{:>12.2e}{:>12.2e}{:>10.1}{:>10}{:>9}{:>12.0}",
+            r.label(),
+            m.solves,
+            paper.map_or("-".to_string(), |p| p.to_string()),
+            m.final_position_error,
+            m.final_velocity_error,
+            m.max_abs_thrust,
+            m.solver_failures,
+            m.local_mode_ticks,
+            m.bits_per_second
+        );
+    }
+    if let (Some(mpc), Some(et)) = (
+        mpc_solves,
+        runs.iter().find(|r| r.label() == "etqmpc").map(|r| r.metrics.solves),
+    ) {
+        if et > 0 {
+            let ours = (mpc as f64 / et as f64 - 1.0) * 100.0;
+            let p = paper::solves(case, "etqmpc").map_or(0.0, |e| (2000.0 / e as f64 - 1.0) * 100.0);
+            println!("computing improvement (solves_mpc / solves_etqmpc - 1): ours {ours:.1} %, paper {p:.1} %");
+        }
+    }
+}
+
+fn parse_sigmas(text: &str) -> Result<Vec<f64>, String> {
+    text.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .ok_or_else(|| format!("--sigma entries must be numbers > 0, got `{v}`"))
+        })
+        .collect()
+}
+
+fn cmd_sweep(args: &Args) -> Result<(), String> {
+    args.check_known(&["case", "config", "sigma", "out"])?;
+    let base = args.scenario()?;
+    let out = args.out_dir()?;
+    let sigmas = parse_sigmas(
+        args.options
+            .get("sigma")
+            .map_or("0.001,0.002,0.006,0.01,0.02", String::as_str),
+    )?;
+    let scenarios: Vec<Scenario> = sigmas
+        .iter()
+        .map(|&sigma| {
+            let mut s = base.clone();
+            s.controller.trigger.sigma = sigma;
+            s
+        })
+        .collect();
+    println!("sweeping sigma over {sigmas:?} (Case {}) ...", base.case);
+    let runs = run_scenarios(&scenarios, ControllerKind::Etqmpc)?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let rows: Vec<Value> = sigmas
+        .iter()
+        .zip(&runs)
+        .map(|(sigma, r)| {
+            json!({"sigma": sigma, "solves": r.metrics.solves,
+                   "mse_position_mean": r.metrics.mse_position_mean,
+                   "mse_velocity_mean": r.metrics.mse_velocity_mean,
+                   "mse": r.metrics.mse, "final_position_error": r.metrics.final_position_error})
+        })
+        .collect();
+    write_json(&out.join("sweep.json"), &json!({"case": base.case, "rows": rows}))?;
+    println!("{:>9}{:>8}{:>14}{:>14}", "sigma", "solves", "pos MSE", "vel MSE");
+    for (sigma, r) in sigmas.iter().zip(&runs) {
+        println!(
+            "{sigma:>9}{:>8}{:>14.3e}{:>14.3e}",
+            r.metrics.solves, r.metrics.mse_position_mean, r.metrics.mse_velocity_mean
+        );
+    }
+    println!("wrote {}", out.join("sweep.json").display());
+    Ok(())
+}
+
+/// Run one controller on several scenarios in parallel.
+fn run_scenarios(scenarios: &[Scenario], kind: ControllerKind) -> Result<Vec<Run>, String> {
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).max(1);
+    let mut out = Vec::with_capacity(scenarios.len());
+    for chunk in scenarios.chunks(threads) {
+        let part: Vec<Result<Run, String>> = std::thread::scope(|scope| {
+            let hs: Vec<_> = chunk
+                .iter()
+                .map(|s| scope.spawn(move || s.run(kind, false).map_err(|e| e.to_string())))
+                .collect();
+            hs.into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err("a run panicked".into())))
+                .collect()
+        });
+        for r in part {
+            out.push(r?);
+        }
+    }
+    Ok(out)
+}
+
+/// The design choices SPEC §6, §7, §9 ask to report: quantizer frame, input-rate
+/// weight and trigger weight, for ETQMPC and periodic MPC.
+fn cmd_study(args: &Args) -> Result<(), String> {
+    args.check_known(&["case", "config", "out"])?;
+    let base = args.scenario()?;
+    let out = args.out_dir()?;
+    let mut variants: Vec<(String, Scenario)> = Vec::new();
+    for frame in [QuantFrame::Absolute, QuantFrame::DockRelative, QuantFrame::Error] {
+        let mut s = base.clone();
+        s.controller.feedback.frame = frame;
+        variants.push((format!("frame={}", frame.as_str()), s));
+    }
+    let mut s = base.clone();
+    s.controller.nmpc.s = [1e-3; 6];
+    variants.push(("rate_weight S=1e-3".into(), s));
+    let mut s = base.clone();
+    s.controller.trigger.weight = TriggerWeight::Terminal;
+    variants.push(("trigger_weight W=P".into(), s));
+    println!("study: {} variants x (etqmpc, mpc), Case {} ...", variants.len(), base.case);
+    let scenarios: Vec<Scenario> = variants.iter().map(|v| v.1.clone()).collect();
+    let et = run_scenarios(&scenarios, ControllerKind::Etqmpc)?;
+    let mpc = run_scenarios(&scenarios, ControllerKind::Mpc)?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    println!(
+        "{:<22}{:>10}{:>8}{:>12}{:>12}{:>12}{:>12}{:>10}",
+        "variant", "ctrl", "solves", "pos MSE", "vel MSE", "pos err m", "TV(U) N", "bits/s"
+    );
+    let mut rows = Vec::new();
+    for ((name, _), (e, m)) in variants.iter().zip(et.iter().zip(&mpc)) {
+        for r in [e, m] {
+            let x = &r.metrics;
+            println!(
+                "{:<22}{:>10}{:>8}{:>12.3e}{:>12.3e}{:>12.2e}{:>12.3e}{:>10.0}",
+                name,
+                r.kind.as_str(),
+                x.solves,
+                x.mse_position_mean,
+                x.mse_velocity_mean,
+                x.final_position_error,
+                x.thrust_total_variation,
+                x.bits_per_second
+            );
+            rows.push(json!({"variant": name, "controller": r.kind.as_str(), "metrics": x}));
+        }
+    }
+    write_json(&out.join("study.json"), &json!({"case": base.case, "rows": rows}))?;
+    println!("wrote {}", out.join("study.json").display());
+    Ok(())
+}

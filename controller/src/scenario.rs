@@ -1,0 +1,211 @@
+//! The paper's docking scenarios (SPEC §9) and the runner: the plant is the
+//! nominal model plus the Case II current force, stepped with RK4 at the
+//! control period; the controller sees it through its feedback channel.
+
+use crate::docking::{ControllerKind, ControllerSettings, DockingController};
+use crate::error::{self, ConfigError, Error};
+use crate::feedback::DockState;
+use crate::frames::ned_to_body;
+use crate::metrics::{Metrics, RunFacts, TickRecord};
+use crate::model::{State, Uuv};
+use crate::planner::DockMotion;
+use crate::thrusters::Wrench;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// A docking scenario: initial conditions, disturbance, duration and the controller settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Case number reported in summaries (1: no disturbance, 2: current) (default 1).
+    pub case: u8,
+    /// Simulated time, s (default 20).
+    pub duration: f64,
+    /// UUV initial state `[x, y, z, psi, u, v, w, r]` (default 0).
+    pub uuv0: [f64; 8],
+    /// Motion of the dock origin O (default: pose [8, 4, 3, pi/3], body velocity [0.5, 0]).
+    pub dock: DockMotion,
+    /// Constant current force on the plant along the NED axes, N (Case II: [100, 100, 100]).
+    pub current_force: [f64; 3],
+    /// Constant disturbance yaw moment on the plant, N m (default 0).
+    pub current_moment: f64,
+    /// Controller settings (defaults: the paper's).
+    pub controller: ControllerSettings,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            case: 1,
+            duration: 20.0,
+            uuv0: [0.0; 8],
+            dock: DockMotion::default(),
+            current_force: [0.0; 3],
+            current_moment: 0.0,
+            controller: ControllerSettings::default(),
+        }
+    }
+}
+
+impl Scenario {
+    /// The paper's Case I or Case II.
+    pub fn case(n: u8) -> Result<Self, ConfigError> {
+        match n {
+            1 => Ok(Self::default()),
+            2 => Ok(Self {
+                case: 2,
+                current_force: [100.0, 100.0, 100.0],
+                ..Self::default()
+            }),
+            _ => Err(ConfigError::new("case", format!("must be 1 or 2, got {n}"))),
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(1..=2).contains(&self.case) {
+            return Err(ConfigError::new("case", format!("must be 1 or 2, got {}", self.case)));
+        }
+        error::in_range("duration", self.duration, 0.01, 86_400.0)?;
+        for (i, &v) in self.uuv0.iter().enumerate() {
+            error::finite(&format!("uuv0[{i}]"), v)?;
+        }
+        for (i, &v) in self.current_force.iter().enumerate() {
+            error::in_range(&format!("current_force[{i}]"), v, -1e4, 1e4)?;
+        }
+        error::in_range("current_moment", self.current_moment, -1e4, 1e4)?;
+        self.dock.validate().map_err(|e| e.within("dock"))?;
+        self.controller.validate().map_err(|e| e.within("controller"))
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.controller.nmpc.dt
+    }
+
+    pub fn steps(&self) -> usize {
+        (self.duration / self.dt()).round() as usize
+    }
+
+    /// The plant's body-frame disturbance at state `x`.
+    pub fn disturbance(&self, x: &State) -> Wrench {
+        let f = ned_to_body(x[3], &Vector3::from(self.current_force));
+        Wrench::new(f.x, f.y, f.z, self.current_moment)
+    }
+
+    /// Dock state at time `t`.
+    pub fn dock_state(&self, t: f64) -> DockState {
+        DockState {
+            pose: self.dock.pose_at(t),
+            u: self.dock.u,
+            v: self.dock.v,
+        }
+    }
+
+    /// Run one controller, with the configured feedback or (`exact = true`) the exact state.
+    pub fn run(&self, kind: ControllerKind, exact: bool) -> Result<Run, Error> {
+        self.validate()?;
+        let mut settings = self.controller.clone();
+        if exact {
+            settings.feedback.quantize = false;
+        }
+        let x0 = State::from(self.uuv0);
+        let mut ctrl = DockingController::new(kind, &settings, &x0, &self.dock)?;
+        let plant: Uuv = settings.uuv()?;
+        let dt = self.dt();
+        let steps = self.steps();
+        let mut log = Vec::with_capacity(steps);
+        let mut x = x0;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let out = ctrl.step(t, &x, &self.dock_state(t));
+            log.push(TickRecord {
+                t,
+                x,
+                x_d: out.x_d,
+                thrust: out.thrust,
+                tau: out.tau,
+                triggered: out.triggered(),
+                local_mode: out.local_mode,
+                x_q: out.x_q,
+            });
+            x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
+        }
+        let t_end = steps as f64 * dt;
+        let feedback = if settings.feedback.quantize {
+            format!("quantized {}", settings.feedback.frame.as_str())
+        } else {
+            "exact".to_string()
+        };
+        let metrics = Metrics::compute(
+            &log,
+            &RunFacts {
+                feedback,
+                stats: ctrl.stats(),
+                transmissions: ctrl.transmissions(),
+                transmitted_bits: ctrl.transmitted_bits(),
+                dt,
+                u_max: plant.thrusters().u_max(),
+                min_interval: settings.trigger.gamma * settings.nmpc.horizon as f64 * dt,
+                x_end: x,
+                x_d_end: ctrl.plan().reference(t_end),
+            },
+        );
+        Ok(Run {
+            kind,
+            exact,
+            log,
+            metrics,
+        })
+    }
+}
+
+/// A finished run: its log and metrics.
+pub struct Run {
+    pub kind: ControllerKind,
+    pub exact: bool,
+    pub log: Vec<TickRecord>,
+    pub metrics: Metrics,
+}
+
+impl Run {
+    /// Row name in summaries: `etqmpc`, or `mpc_exact` for exact feedback.
+    pub fn label(&self) -> String {
+        if self.exact {
+            format!("{}_exact", self.kind.as_str())
+        } else {
+            self.kind.as_str().to_string()
+        }
+    }
+
+    /// The log as CSV: time, X, X_d, U, tau, triggered, X_q. Numbers are written
+    /// with Rust's shortest round-trip formatting, so equal runs give equal bytes.
+    pub fn csv(&self) -> String {
+        use std::fmt::Write;
+        let names = crate::model::STATE_NAMES;
+        let mut s = String::from("t");
+        for p in ["", "ref_"] {
+            for n in names {
+                let _ = write!(s, ",{p}{n}");
+            }
+        }
+        for i in 1..=6 {
+            let _ = write!(s, ",u{i}");
+        }
+        s.push_str(",tau_X,tau_Y,tau_Z,tau_N,triggered,local_mode");
+        for n in names {
+            let _ = write!(s, ",q_{n}");
+        }
+        s.push('\n');
+        for r in &self.log {
+            let _ = write!(s, "{}", r.t);
+            for v in r.x.iter().chain(r.x_d.iter()).chain(r.thrust.iter()).chain(r.tau.iter()) {
+                let _ = write!(s, ",{v}");
+            }
+            let _ = write!(s, ",{},{}", r.triggered as u8, r.local_mode as u8);
+            for v in r.x_q.iter() {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
