@@ -5,13 +5,15 @@
 //! Pure Rust; knows nothing of FMI or MuJoCo. Conventions (SPEC §1): NED world
 //! frame, FRD body frame, SI units, headings wrapped to (-pi, pi].
 
+pub mod bsc;
 pub mod error;
 pub mod frames;
 pub mod model;
 pub mod quantizer;
 pub mod thrusters;
 
+pub use bsc::{Bsc, BscSettings};
 pub use error::{ConfigError, Error};
 pub use model::{ModelParams, State, Uuv};
 pub use quantizer::{Level, Quantizer, QuantizerSettings};
-pub use thrusters::{Thrust, ThrusterParams, Thrusters, Wrench};
+pub use thrusters::{Command, Thrust, ThrusterParams, Thrusters, Wrench};

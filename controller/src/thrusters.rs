@@ -236,6 +236,27 @@ impl Thrusters {
     }
 }
 
+/// What a tau-space controller (backstepping, the local law) commands: the wrench
+/// it asked for and the thrust allocated for it. `Theta * thrust` equals `tau`
+/// whenever `tau` is attainable (SPEC §3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Requested body-frame wrench `[X, Y, Z, N]`, N and N m.
+    pub tau: Wrench,
+    /// Allocated thruster forces, N, each within `+-u_max`.
+    pub thrust: Thrust,
+}
+
+impl Thrusters {
+    /// Allocate `tau` and keep both (see [`Thrusters::allocate`]).
+    pub fn command(&self, tau: Wrench) -> Command {
+        Command {
+            thrust: self.allocate(&tau),
+            tau,
+        }
+    }
+}
+
 impl Default for Thrusters {
     fn default() -> Self {
         Self::new(ThrusterParams::default()).expect("default thruster geometry is valid")
@@ -258,7 +279,10 @@ mod tests {
     fn theta_matches_spec_table() {
         let t = Thrusters::default();
         let th = t.theta();
-        let (c, s) = (std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::FRAC_1_SQRT_2);
+        let (c, s) = (
+            std::f64::consts::FRAC_1_SQRT_2,
+            std::f64::consts::FRAC_1_SQRT_2,
+        );
         let z = 0.4 * s + 0.2 * c;
         assert!((t.params().moment_arm() - 0.424264).abs() < 1e-6);
         let expect = ThetaMatrix::from_row_slice(&[
@@ -328,7 +352,10 @@ mod tests {
     #[test]
     fn non_finite_tau_gives_zero() {
         let t = Thrusters::default();
-        assert_eq!(t.allocate(&Wrench::new(f64::NAN, 0.0, 0.0, 0.0)), Thrust::zeros());
+        assert_eq!(
+            t.allocate(&Wrench::new(f64::NAN, 0.0, 0.0, 0.0)),
+            Thrust::zeros()
+        );
     }
 
     #[test]
