@@ -8,12 +8,14 @@
 pub mod bsc;
 pub mod error;
 pub mod frames;
+pub mod local_law;
 pub mod model;
 pub mod quantizer;
 pub mod thrusters;
 
 pub use bsc::{Bsc, BscSettings};
 pub use error::{ConfigError, Error};
+pub use local_law::{FeedForward, LocalLaw, LocalLawSettings};
 pub use model::{ModelParams, State, Uuv};
 pub use quantizer::{Level, Quantizer, QuantizerSettings};
 pub use thrusters::{Command, Thrust, ThrusterParams, Thrusters, Wrench};
