@@ -236,6 +236,27 @@ impl Thrusters {
     }
 }
 
+/// What a tau-space controller (backstepping, the local law) commands: the wrench
+/// it asked for and the thrust allocated for it. `Theta * thrust` equals `tau`
+/// whenever `tau` is attainable (SPEC §3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Requested body-frame wrench `[X, Y, Z, N]`, N and N m.
+    pub tau: Wrench,
+    /// Allocated thruster forces, N, each within `+-u_max`.
+    pub thrust: Thrust,
+}
+
+impl Thrusters {
+    /// Allocate `tau` and keep both (see [`Thrusters::allocate`]).
+    pub fn command(&self, tau: Wrench) -> Command {
+        Command {
+            thrust: self.allocate(&tau),
+            tau,
+        }
+    }
+}
+
 impl Default for Thrusters {
     fn default() -> Self {
         Self::new(ThrusterParams::default()).expect("default thruster geometry is valid")
