@@ -226,7 +226,7 @@ impl DockingController {
         let thrust = match self.kind {
             ControllerKind::Bsc => {
                 let xdot_d = self.plan.reference_derivative(t);
-                self.bsc.thrust(&x_q, &x_d, &xdot_d)
+                self.bsc.command(&x_q, &x_d, &xdot_d).thrust
             }
             ControllerKind::Mpc => self.nmpc_tick(t, &x_q, Some(TriggerCause::Periodic), &mut out),
             ControllerKind::Etqmpc => {
@@ -258,7 +258,7 @@ impl DockingController {
     }
 
     fn local_thrust(&self, x_q: &State, x_d: &State) -> Thrust {
-        self.local.thrust(x_q, x_d)
+        self.local.command(x_q, x_d).thrust
     }
 
     /// Solve if `cause` says so, then apply the plan's entry for this tick;

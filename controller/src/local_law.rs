@@ -34,7 +34,7 @@ pub struct LocalLawSettings {
     /// (the law runs next to the dock) nor rings against the 100 Hz sampling. The
     /// hydrodynamic damping adds a little more.
     pub kd: [f64; 4],
-    /// Velocity-dependent feed-forward (default `reference`): `off`, `reference`
+    /// Velocity-dependent feed-forward (default `measured`, see [`FeedForward`]): `off`, `reference`
     /// (`C(nu_d) nu_d + D(nu_d) nu_d`) or `measured` (`C(nu) nu + D(nu) nu`). The dock
     /// moves at 0.5 m/s; without a feed-forward a pure PD law can only produce the
     /// 74 N of surge drag from a steady error, about 1.5 cm with Kp = 5e3 N/m.
@@ -63,7 +63,7 @@ impl Default for LocalLawSettings {
         Self {
             kp: [5e3, 5e3, 5e3, 1e2],
             kd: [2.4e3, 3.4e3, 3.2e3, 1.1e2],
-            feed_forward: FeedForward::Reference,
+            feed_forward: FeedForward::Measured,
         }
     }
 }
@@ -187,11 +187,11 @@ mod tests {
     fn converges_behind_a_moving_dock() {
         let (e0, e, peak) = run(LocalLawSettings::default(), SPEED, 20);
         assert!(peak <= 500.0 + 1e-9);
-        // 10x smaller within 10 s (it is about 90x: the slow sway-yaw mode decays
-        // at 0.135 1/s after the fast per-DOF transients).
+        // 10x smaller within 10 s (the default measured feed-forward gives far
+        // more; the reference one about 90x, limited by its slow sway-yaw mode).
         assert!(e[9] < 0.1 * e0, "error {} after 10 s from {e0}", e[9]);
-        // No drag-holding offset (1.5 cm without the feed-forward); still decaying.
-        assert!(e[19] < 1e-3 && e[19] < 0.9 * e[18], "error {:?}", e);
+        // No drag-holding offset (1.5 cm without the feed-forward).
+        assert!(e[19] < 1e-3, "error {:?}", e);
     }
 
     #[test]
@@ -205,7 +205,11 @@ mod tests {
         assert!(e[9] < 1e-4 * e0, "measured at 0.5 m/s: {e:?}");
         // At 1.5 m/s the reference feed-forward loop is unstable (linearised growth
         // rate 1.5 1/s); the measured one converges as at 0.5 m/s.
-        let (e0, e, _) = run(LocalLawSettings::default(), 1.5, 5);
+        let reference = LocalLawSettings {
+            feed_forward: FeedForward::Reference,
+            ..Default::default()
+        };
+        let (e0, e, _) = run(reference, 1.5, 5);
         assert!(
             e[4] > 10.0 * e0,
             "reference at 1.5 m/s did not diverge: {e:?}"
