@@ -8,8 +8,10 @@
 pub mod error;
 pub mod frames;
 pub mod model;
+pub mod planner;
 pub mod thrusters;
 
 pub use error::{ConfigError, Error};
 pub use model::{ModelParams, State, Uuv};
+pub use planner::{DockMotion, DockingPlan, PlannerSettings};
 pub use thrusters::{Thrust, ThrusterParams, Thrusters, Wrench};
