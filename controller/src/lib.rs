@@ -7,11 +7,11 @@
 
 pub mod bsc;
 pub mod error;
-pub mod feedback;
 pub mod frames;
 pub mod local_law;
 pub mod model;
 pub mod nmpc;
+pub mod planner;
 pub mod quantizer;
 pub mod thrusters;
 pub mod trigger;
@@ -20,5 +20,6 @@ pub use bsc::{Bsc, BscSettings};
 pub use error::{ConfigError, Error};
 pub use local_law::{FeedForward, LocalLaw, LocalLawSettings};
 pub use model::{ModelParams, State, Uuv};
+pub use planner::{DockMotion, DockingPlan, PlannerSettings};
 pub use quantizer::{Level, Quantizer, QuantizerSettings};
 pub use thrusters::{Command, Thrust, ThrusterParams, Thrusters, Wrench};
