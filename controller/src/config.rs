@@ -54,7 +54,11 @@ mod tests {
         assert!(e.contains("controller.trigger.sigma"), "{e}");
         let e = load("d.json", r#"{"controller": {"nmpc": {"horizon": 0}}}"#).unwrap_err();
         assert!(e.contains("controller.nmpc.horizon"), "{e}");
-        let e = load("e.json", r#"{"controller": {"nmpc": {"q": [1,1,1,0,1,1,1,1]}}}"#).unwrap_err();
+        let e = load(
+            "e.json",
+            r#"{"controller": {"nmpc": {"q": [1,1,1,0,1,1,1,1]}}}"#,
+        )
+        .unwrap_err();
         assert!(e.contains("controller.nmpc.q[3]"), "{e}");
         let e = load("f.yaml", "").unwrap_err();
         assert!(e.contains("unknown file type"), "{e}");

@@ -30,7 +30,11 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 3] = [ControllerKind::Etqmpc, ControllerKind::Mpc, ControllerKind::Bsc];
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::Etqmpc,
+        ControllerKind::Mpc,
+        ControllerKind::Bsc,
+    ];
 
     pub fn as_str(&self) -> &'static str {
         match self {
@@ -72,18 +76,23 @@ pub struct ControllerSettings {
 impl ControllerSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.model.validate().map_err(|e| e.within("model"))?;
-        self.thrusters.validate().map_err(|e| e.within("thrusters"))?;
+        self.thrusters
+            .validate()
+            .map_err(|e| e.within("thrusters"))?;
         self.planner.validate().map_err(|e| e.within("planner"))?;
         self.nmpc.validate().map_err(|e| e.within("nmpc"))?;
         self.trigger.validate().map_err(|e| e.within("trigger"))?;
         self.feedback.validate().map_err(|e| e.within("feedback"))?;
-        self.local_law.validate().map_err(|e| e.within("local_law"))?;
+        self.local_law
+            .validate()
+            .map_err(|e| e.within("local_law"))?;
         self.bsc.validate().map_err(|e| e.within("bsc"))
     }
 
     /// The nominal model these settings describe.
     pub fn uuv(&self) -> Result<Uuv, ConfigError> {
-        let thrusters = Thrusters::new(self.thrusters.clone()).map_err(|e| e.within("thrusters"))?;
+        let thrusters =
+            Thrusters::new(self.thrusters.clone()).map_err(|e| e.within("thrusters"))?;
         Uuv::new(self.model.clone(), thrusters).map_err(|e| e.within("model"))
     }
 }
@@ -240,11 +249,9 @@ impl DockingController {
                     out.local_mode = true;
                     self.local_thrust(&x_q, &x_d)
                 } else {
-                    let cause = self.trigger.check(
-                        &x_q,
-                        self.nmpc.predicted_states(),
-                        self.nmpc.horizon(),
-                    );
+                    let cause =
+                        self.trigger
+                            .check(&x_q, self.nmpc.predicted_states(), self.nmpc.horizon());
                     self.nmpc_tick(t, &x_q, cause, &mut out)
                 }
             }
@@ -281,7 +288,9 @@ impl DockingController {
             let shift = self.trigger.elapsed();
             let started = Instant::now();
             let result = self.nmpc.solve(x_q, &self.u_prev, shift);
-            self.stats.solve_time_us.push(started.elapsed().as_secs_f64() * 1e6);
+            self.stats
+                .solve_time_us
+                .push(started.elapsed().as_secs_f64() * 1e6);
             match result {
                 Ok(info) => self.record(&info),
                 Err(_) => {

@@ -172,7 +172,11 @@ impl Feedback {
     /// Bits of one full-state transmission (eight channel updates).
     pub fn bits_per_state(&self) -> u64 {
         if self.settings.quantize {
-            self.quantizer.bits_per_update().iter().map(|&b| b as u64).sum()
+            self.quantizer
+                .bits_per_update()
+                .iter()
+                .map(|&b| b as u64)
+                .sum()
         } else {
             8 * 64
         }

@@ -33,6 +33,14 @@ pub fn body_to_ned(psi: f64, v_body: &Vector3<f64>) -> Vector3<f64> {
     yaw_rotation(psi) * v_body
 }
 
+/// `a - b` for two states, with the heading difference wrapped to (-pi, pi]
+/// (tracking errors `X_d - X`, prediction deviations, quantizer residuals).
+pub fn state_difference(a: &crate::model::State, b: &crate::model::State) -> crate::model::State {
+    let mut d = a - b;
+    d[crate::model::PSI] = wrap_angle(d[crate::model::PSI]);
+    d
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -58,12 +66,4 @@ mod tests {
         let e = body_to_ned(PI / 2.0, &Vector3::new(1.0, 0.0, 0.0));
         assert!((e - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-15);
     }
-}
-
-/// `a - b` for two states, with the heading difference wrapped to (-pi, pi]
-/// (tracking errors `X_d - X`, prediction deviations, quantizer residuals).
-pub fn state_difference(a: &crate::model::State, b: &crate::model::State) -> crate::model::State {
-    let mut d = a - b;
-    d[crate::model::PSI] = wrap_angle(d[crate::model::PSI]);
-    d
 }

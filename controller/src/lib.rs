@@ -6,13 +6,19 @@
 //! frame, FRD body frame, SI units, headings wrapped to (-pi, pi].
 
 pub mod bsc;
+pub mod config;
+pub mod docking;
 pub mod error;
+pub mod feedback;
 pub mod frames;
 pub mod local_law;
+pub mod metrics;
 pub mod model;
 pub mod nmpc;
+pub mod paper;
 pub mod planner;
 pub mod quantizer;
+pub mod scenario;
 pub mod thrusters;
 pub mod trigger;
 

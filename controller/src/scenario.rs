@@ -63,7 +63,10 @@ impl Scenario {
 
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !(1..=2).contains(&self.case) {
-            return Err(ConfigError::new("case", format!("must be 1 or 2, got {}", self.case)));
+            return Err(ConfigError::new(
+                "case",
+                format!("must be 1 or 2, got {}", self.case),
+            ));
         }
         error::in_range("duration", self.duration, 0.01, 86_400.0)?;
         for (i, &v) in self.uuv0.iter().enumerate() {
@@ -74,7 +77,9 @@ impl Scenario {
         }
         error::in_range("current_moment", self.current_moment, -1e4, 1e4)?;
         self.dock.validate().map_err(|e| e.within("dock"))?;
-        self.controller.validate().map_err(|e| e.within("controller"))
+        self.controller
+            .validate()
+            .map_err(|e| e.within("controller"))
     }
 
     pub fn dt(&self) -> f64 {
@@ -197,7 +202,12 @@ impl Run {
         s.push('\n');
         for r in &self.log {
             let _ = write!(s, "{}", r.t);
-            for v in r.x.iter().chain(r.x_d.iter()).chain(r.thrust.iter()).chain(r.tau.iter()) {
+            for v in
+                r.x.iter()
+                    .chain(r.x_d.iter())
+                    .chain(r.thrust.iter())
+                    .chain(r.tau.iter())
+            {
                 let _ = write!(s, ",{v}");
             }
             let _ = write!(s, ",{},{}", r.triggered as u8, r.local_mode as u8);

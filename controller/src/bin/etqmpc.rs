@@ -67,7 +67,11 @@ impl Args {
                 return Err(format!(
                     "unknown option --{k} for `{}` (allowed: {})",
                     self.command,
-                    known.iter().map(|k| format!("--{k}")).collect::<Vec<_>>().join(", ")
+                    known
+                        .iter()
+                        .map(|k| format!("--{k}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ));
             }
         }
@@ -148,11 +152,13 @@ fn cmd_plan(args: &Args) -> Result<(), String> {
     args.check_known(&["case", "config"])?;
     let s = args.scenario()?;
     let x0 = controller::State::from(s.uuv0);
-    let plan =
-        DockingPlan::plan(&s.controller.planner, &x0, &s.dock).map_err(|e| e.to_string())?;
+    let plan = DockingPlan::plan(&s.controller.planner, &x0, &s.dock).map_err(|e| e.to_string())?;
     let sum = plan.summary();
     println!("Case {} docking reference (SPEC §4, §9)", s.case);
-    println!("  straight-line distance  {:8.3} m", sum.distance);
+    println!(
+        "  straight-line distance  {:8.3} m",
+        sum.straight_line_distance
+    );
     println!("  path length             {:8.3} m", sum.path_length);
     println!(
         "  peak reference speed    {:8.3} m/s at t = {:.2} s",
@@ -165,7 +171,9 @@ fn cmd_plan(args: &Args) -> Result<(), String> {
 
 /// Run labelled (kind, exact) pairs on two threads; results keep the input order.
 fn run_all(s: &Scenario, jobs: &[(ControllerKind, bool)]) -> Result<Vec<Run>, String> {
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).max(1);
+    let threads = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .max(1);
     let mut results: Vec<Option<Result<Run, String>>> = (0..jobs.len()).map(|_| None).collect();
     for chunk in (0..jobs.len()).collect::<Vec<_>>().chunks(threads) {
         std::thread::scope(|scope| {
@@ -173,7 +181,10 @@ fn run_all(s: &Scenario, jobs: &[(ControllerKind, bool)]) -> Result<Vec<Run>, St
                 .iter()
                 .map(|&i| {
                     let (kind, exact) = jobs[i];
-                    (i, scope.spawn(move || s.run(kind, exact).map_err(|e| e.to_string())))
+                    (
+                        i,
+                        scope.spawn(move || s.run(kind, exact).map_err(|e| e.to_string())),
+                    )
                 })
                 .collect();
             for (i, h) in handles {
@@ -181,7 +192,10 @@ fn run_all(s: &Scenario, jobs: &[(ControllerKind, bool)]) -> Result<Vec<Run>, St
             }
         });
     }
-    results.into_iter().map(|r| r.expect("every job ran")).collect()
+    results
+        .into_iter()
+        .map(|r| r.expect("every job ran"))
+        .collect()
 }
 
 fn cmd_dock(args: &Args) -> Result<(), String> {
@@ -202,14 +216,22 @@ fn cmd_dock(args: &Args) -> Result<(), String> {
         })?;
         vec![(k, exact)]
     };
-    println!("Case {}: running {} controller run(s) of {} steps ...", s.case, jobs.len(), s.steps());
+    println!(
+        "Case {}: running {} controller run(s) of {} steps ...",
+        s.case,
+        jobs.len(),
+        s.steps()
+    );
     let runs = run_all(&s, &jobs)?;
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut controllers = serde_json::Map::new();
     for r in &runs {
         let path = out.join(format!("{}.csv", r.label()));
         std::fs::write(&path, r.csv()).map_err(|e| format!("{}: {e}", path.display()))?;
-        controllers.insert(r.label(), serde_json::to_value(&r.metrics).expect("serialisable"));
+        controllers.insert(
+            r.label(),
+            serde_json::to_value(&r.metrics).expect("serialisable"),
+        );
     }
     let summary = json!({
         "case": s.case,
@@ -234,7 +256,10 @@ fn paper_json(case: u8) -> Value {
                 .map(|(n, x)| (n.to_string(), json!(x)))
                 .collect::<serde_json::Map<_, _>>()
         });
-        m.insert(c.into(), json!({"mse": mse, "solves": paper::solves(case, c)}));
+        m.insert(
+            c.into(),
+            json!({"mse": mse, "solves": paper::solves(case, c)}),
+        );
     }
     Value::Object(m)
 }
@@ -271,9 +296,20 @@ fn print_tables(case: u8, runs: &[Run]) {
     println!("\nTable 3 (Case {case}): solves, final errors, thrust");
     println!(
         "{:<14}{:>8}{:>8}{:>12}{:>12}{:>10}{:>10}{:>9}{:>12}",
-        "controller", "solves", "paper", "pos err m", "vel err m/s", "max|U| N", "failures", "local", "bits/s"
+        "controller",
+        "solves",
+        "paper",
+        "pos err m",
+        "vel err m/s",
+        "max|U| N",
+        "failures",
+        "local",
+        "bits/s"
     );
-    let mpc_solves = runs.iter().find(|r| r.label() == "mpc").map(|r| r.metrics.solves);
+    let mpc_solves = runs
+        .iter()
+        .find(|r| r.label() == "mpc")
+        .map(|r| r.metrics.solves);
     for r in runs {
         let m: &Metrics = &r.metrics;
         let paper = if r.exact {
@@ -296,11 +332,14 @@ fn print_tables(case: u8, runs: &[Run]) {
     }
     if let (Some(mpc), Some(et)) = (
         mpc_solves,
-        runs.iter().find(|r| r.label() == "etqmpc").map(|r| r.metrics.solves),
+        runs.iter()
+            .find(|r| r.label() == "etqmpc")
+            .map(|r| r.metrics.solves),
     ) {
         if et > 0 {
             let ours = (mpc as f64 / et as f64 - 1.0) * 100.0;
-            let p = paper::solves(case, "etqmpc").map_or(0.0, |e| (2000.0 / e as f64 - 1.0) * 100.0);
+            let p =
+                paper::solves(case, "etqmpc").map_or(0.0, |e| (2000.0 / e as f64 - 1.0) * 100.0);
             println!("computing improvement (solves_mpc / solves_etqmpc - 1): ours {ours:.1} %, paper {p:.1} %");
         }
     }
@@ -348,8 +387,14 @@ fn cmd_sweep(args: &Args) -> Result<(), String> {
                    "mse": r.metrics.mse, "final_position_error": r.metrics.final_position_error})
         })
         .collect();
-    write_json(&out.join("sweep.json"), &json!({"case": base.case, "rows": rows}))?;
-    println!("{:>9}{:>8}{:>14}{:>14}", "sigma", "solves", "pos MSE", "vel MSE");
+    write_json(
+        &out.join("sweep.json"),
+        &json!({"case": base.case, "rows": rows}),
+    )?;
+    println!(
+        "{:>9}{:>8}{:>14}{:>14}",
+        "sigma", "solves", "pos MSE", "vel MSE"
+    );
     for (sigma, r) in sigmas.iter().zip(&runs) {
         println!(
             "{sigma:>9}{:>8}{:>14.3e}{:>14.3e}",
@@ -362,7 +407,9 @@ fn cmd_sweep(args: &Args) -> Result<(), String> {
 
 /// Run one controller on several scenarios in parallel.
 fn run_scenarios(scenarios: &[Scenario], kind: ControllerKind) -> Result<Vec<Run>, String> {
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).max(1);
+    let threads = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .max(1);
     let mut out = Vec::with_capacity(scenarios.len());
     for chunk in scenarios.chunks(threads) {
         let part: Vec<Result<Run, String>> = std::thread::scope(|scope| {
@@ -388,7 +435,11 @@ fn cmd_study(args: &Args) -> Result<(), String> {
     let base = args.scenario()?;
     let out = args.out_dir()?;
     let mut variants: Vec<(String, Scenario)> = Vec::new();
-    for frame in [QuantFrame::Absolute, QuantFrame::DockRelative, QuantFrame::Error] {
+    for frame in [
+        QuantFrame::Absolute,
+        QuantFrame::DockRelative,
+        QuantFrame::Error,
+    ] {
         let mut s = base.clone();
         s.controller.feedback.frame = frame;
         variants.push((format!("frame={}", frame.as_str()), s));
@@ -399,7 +450,11 @@ fn cmd_study(args: &Args) -> Result<(), String> {
     let mut s = base.clone();
     s.controller.trigger.weight = TriggerWeight::Terminal;
     variants.push(("trigger_weight W=P".into(), s));
-    println!("study: {} variants x (etqmpc, mpc), Case {} ...", variants.len(), base.case);
+    println!(
+        "study: {} variants x (etqmpc, mpc), Case {} ...",
+        variants.len(),
+        base.case
+    );
     let scenarios: Vec<Scenario> = variants.iter().map(|v| v.1.clone()).collect();
     let et = run_scenarios(&scenarios, ControllerKind::Etqmpc)?;
     let mpc = run_scenarios(&scenarios, ControllerKind::Mpc)?;
@@ -426,7 +481,10 @@ fn cmd_study(args: &Args) -> Result<(), String> {
             rows.push(json!({"variant": name, "controller": r.kind.as_str(), "metrics": x}));
         }
     }
-    write_json(&out.join("study.json"), &json!({"case": base.case, "rows": rows}))?;
+    write_json(
+        &out.join("study.json"),
+        &json!({"case": base.case, "rows": rows}),
+    )?;
     println!("wrote {}", out.join("study.json").display());
     Ok(())
 }

@@ -10,6 +10,9 @@
 //!   k = 1..N (8N), `s_term >= 0`, `s_box >= 0`;
 //! - second-order cone (9): `|| sqrt(P) (e_N - dx_N) || <= eps + s_term`.
 
+// Index loops over parallel stage arrays read closer to the maths than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
 use super::settings::NmpcSettings;
 use crate::model::{InputJacobian, State, StateJacobian};
 use crate::thrusters::Thrust;
@@ -91,9 +94,20 @@ pub struct Linearization<'a> {
 pub struct QpOutcome {
     pub status: SolverStatus,
     pub iterations: u32,
+    /// QP objective at the step, `0.5 z'Hz + q'z`: the model's predicted change of
+    /// the NLP cost (plus the slack penalties).
+    pub objective: f64,
 }
 
 impl QpOutcome {
+    fn failed() -> Self {
+        Self {
+            status: SolverStatus::NumericalError,
+            iterations: 0,
+            objective: f64::NAN,
+        }
+    }
+
     pub fn solved(&self) -> bool {
         matches!(
             self.status,
@@ -161,6 +175,7 @@ impl StageQp {
             .tol_gap_rel(tol)
             .tol_feas(tol)
             .tol_ktratio(tol.max(1e-8))
+            .static_regularization_constant(self.settings.qp_static_regularization)
             .build()
             .expect("QP settings are validated by NmpcSettings::validate")
     }
@@ -169,7 +184,15 @@ impl StageQp {
     /// step is in `solution()`.
     pub fn solve(&mut self, lin: &Linearization) -> QpOutcome {
         self.fill(lin);
-        if self.solver.is_none() {
+        if let Some(solver) = self.solver.as_mut() {
+            let updated = solver
+                .update_A(&self.a_mat.nzval)
+                .and_then(|_| solver.update_b(&self.rhs))
+                .and_then(|_| solver.update_q(&self.q));
+            if updated.is_err() {
+                return QpOutcome::failed();
+            }
+        } else {
             // First solve: set up with real data so Clarabel's equilibration
             // is computed on representative numbers.
             match DefaultSolver::new(
@@ -181,24 +204,7 @@ impl StageQp {
                 self.clarabel_settings(),
             ) {
                 Ok(s) => self.solver = Some(s),
-                Err(_) => {
-                    return QpOutcome {
-                        status: SolverStatus::NumericalError,
-                        iterations: 0,
-                    }
-                }
-            }
-        } else {
-            let solver = self.solver.as_mut().expect("checked above");
-            let updated = solver
-                .update_A(&self.a_mat.nzval)
-                .and_then(|_| solver.update_b(&self.rhs))
-                .and_then(|_| solver.update_q(&self.q));
-            if updated.is_err() {
-                return QpOutcome {
-                    status: SolverStatus::NumericalError,
-                    iterations: 0,
-                };
+                Err(_) => return QpOutcome::failed(),
             }
         }
         let solver = self.solver.as_mut().expect("set up above");
@@ -206,6 +212,7 @@ impl StageQp {
         QpOutcome {
             status: solver.solution.status,
             iterations: solver.solution.iterations,
+            objective: solver.solution.obj_val,
         }
     }
 

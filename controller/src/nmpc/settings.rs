@@ -38,7 +38,8 @@ pub struct NmpcSettings {
     pub disturbance_bound: f64,
     /// Lipschitz constant H of the dynamics used by the tightening, 1/s (default 1).
     pub lipschitz: f64,
-    /// SQP stop tolerance on the step (max of |dx|, |dU|/Umax, |defect|) (default 1e-6).
+    /// SQP stop tolerance (default 1e-6) on the largest multiple-shooting defect and on
+    /// the QP's predicted cost change relative to max(1, cost).
     pub kkt_tol: f64,
     /// SQP iteration cap (default 10).
     pub max_iter: usize,
@@ -50,6 +51,12 @@ pub struct NmpcSettings {
     pub qp_tol: f64,
     /// Iteration cap of the QP solver (default 100).
     pub qp_max_iter: u32,
+    /// Static regularisation of the QP's KKT system (default 1e-13; Clarabel's own
+    /// default is 1e-8). With R = 1e-4 the cost curvature along the null space of
+    /// Theta is 2 dt R = 2e-6, so 1e-8 (after equilibration) damps every step in that
+    /// direction and the SQP converges only linearly (about 0.7 per iteration, hitting
+    /// the iteration cap); at 1e-13 it converges in 2-3 iterations.
+    pub qp_static_regularization: f64,
 }
 
 impl Default for NmpcSettings {
@@ -75,6 +82,7 @@ impl Default for NmpcSettings {
             line_search: false,
             qp_tol: 1e-9,
             qp_max_iter: 100,
+            qp_static_regularization: 1e-13,
         }
     }
 }
@@ -101,6 +109,12 @@ impl NmpcSettings {
         error::in_range("kkt_tol", self.kkt_tol, 1e-14, 1.0)?;
         error::int_in_range("max_iter", self.max_iter, 1, 1000)?;
         error::in_range("qp_tol", self.qp_tol, 1e-14, 1e-3)?;
+        error::in_range(
+            "qp_static_regularization",
+            self.qp_static_regularization,
+            1e-16,
+            1e-4,
+        )?;
         if self.qp_max_iter == 0 {
             return Err(ConfigError::new("qp_max_iter", "must be >= 1, got 0"));
         }

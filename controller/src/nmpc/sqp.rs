@@ -38,7 +38,8 @@ pub struct SolveInfo {
     pub iterations: usize,
     /// Interior-point iterations summed over the QPs.
     pub qp_iterations: u32,
-    /// Last step measure (max of |dx|, |dU|/Umax, |defect|).
+    /// Last stop measure: max of the largest defect and the QP's predicted cost
+    /// change relative to max(1, cost).
     pub kkt: f64,
     /// Whether the KKT tolerance was met (always false in RTI mode after one QP
     /// unless the first step was already below it).
@@ -184,21 +185,21 @@ impl Nmpc {
                 return Err(SolveFailure::NonFinite);
             }
             let layout = self.qp.layout();
-            let mut measure = self
+            // Stop measure: the largest defect and the QP's predicted cost change
+            // relative to the cost. Thrust steps are not in it: with R = 1e-4 the
+            // cost is nearly flat along Theta's null space, where an interior point
+            // fixes U only to ~1 N while the cost is settled to 1e-9.
+            let defect = self
                 .defects
                 .iter()
                 .flatten()
                 .fold(0.0_f64, |m, v| m.max(v.abs()));
-            for k in 0..=n {
-                for i in 0..8 {
-                    measure = measure.max(step[layout.x(k) + i].abs());
-                }
-            }
-            for k in 0..n {
-                for i in 0..6 {
-                    measure = measure.max(step[layout.u(k) + i].abs() / u_max);
-                }
-            }
+            let cost = self.cost(&self.xs, &self.us, u_prev);
+            let predicted = (outcome.objective
+                - step[layout.s_term()] * self.settings.terminal_slack_linear
+                - step[layout.s_box()] * self.settings.box_slack_linear)
+                .abs();
+            let measure = defect.max(predicted / cost.max(1.0));
             info.kkt = measure;
             info.terminal_slack = step[layout.s_term()].max(0.0);
             info.box_slack = step[layout.s_box()].max(0.0);
