@@ -39,13 +39,15 @@ pub struct NmpcSettings {
     /// Lipschitz constant H of the dynamics used by the tightening, 1/s (default 1).
     pub lipschitz: f64,
     /// SQP stop tolerance (default 1e-6) on the largest multiple-shooting defect and on
-    /// the QP's predicted cost change relative to max(1, cost).
+    /// the cost change of the last step relative to max(1, cost).
     pub kkt_tol: f64,
     /// SQP iteration cap (default 10).
     pub max_iter: usize,
     /// Real-time iteration: exactly one QP per solve (default false).
     pub rti: bool,
-    /// Backtracking line search on an l1 merit function instead of full steps (default false).
+    /// Backtracking line search on an l1 merit function (default true): with the
+    /// terminal-set slack active the cost is dominated by a norm, and full steps
+    /// can cycle between saturated thrust patterns.
     pub line_search: bool,
     /// Interior-point tolerance of the QP solver (gap and feasibility) (default 1e-9).
     pub qp_tol: f64,
@@ -79,7 +81,7 @@ impl Default for NmpcSettings {
             kkt_tol: 1e-6,
             max_iter: 10,
             rti: false,
-            line_search: false,
+            line_search: true,
             qp_tol: 1e-9,
             qp_max_iter: 100,
             qp_static_regularization: 1e-13,

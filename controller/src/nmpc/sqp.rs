@@ -38,8 +38,8 @@ pub struct SolveInfo {
     pub iterations: usize,
     /// Interior-point iterations summed over the QPs.
     pub qp_iterations: u32,
-    /// Last stop measure: max of the largest defect and the QP's predicted cost
-    /// change relative to max(1, cost).
+    /// Last stop measure: max of the largest defect and the cost change of the
+    /// last step relative to max(1, cost).
     pub kkt: f64,
     /// Whether the KKT tolerance was met (always false in RTI mode after one QP
     /// unless the first step was already below it).
@@ -185,22 +185,16 @@ impl Nmpc {
                 return Err(SolveFailure::NonFinite);
             }
             let layout = self.qp.layout();
-            // Stop measure: the largest defect and the QP's predicted cost change
-            // relative to the cost. Thrust steps are not in it: with R = 1e-4 the
-            // cost is nearly flat along Theta's null space, where an interior point
-            // fixes U only to ~1 N while the cost is settled to 1e-9.
+            // Stop measure: the largest defect of the linearisation point and the
+            // relative change of the (softened) NLP cost over the step. Thrust steps
+            // are not in it: with R = 1e-4 the cost is nearly flat along Theta's null
+            // space, where the QP fixes U only to ~1e-3 N while the cost is settled.
             let defect = self
                 .defects
                 .iter()
                 .flatten()
                 .fold(0.0_f64, |m, v| m.max(v.abs()));
-            let cost = self.cost(&self.xs, &self.us, u_prev);
-            let predicted = (outcome.objective
-                - step[layout.s_term()] * self.settings.terminal_slack_linear
-                - step[layout.s_box()] * self.settings.box_slack_linear)
-                .abs();
-            let measure = defect.max(predicted / cost.max(1.0));
-            info.kkt = measure;
+            let cost_before = self.cost(&self.xs, &self.us, u_prev);
             info.terminal_slack = step[layout.s_term()].max(0.0);
             info.box_slack = step[layout.s_box()].max(0.0);
             let alpha = if self.settings.line_search {
@@ -209,6 +203,9 @@ impl Nmpc {
                 1.0
             };
             self.apply_step(alpha);
+            let cost_after = self.cost(&self.xs, &self.us, u_prev);
+            let measure = defect.max((cost_after - cost_before).abs() / cost_before.max(1.0));
+            info.kkt = measure;
             if measure <= self.settings.kkt_tol {
                 converged = true;
                 break;
@@ -304,11 +301,14 @@ impl Nmpc {
         alpha
     }
 
-    /// The NLP objective of a state/thrust sequence against the current references.
+    /// The objective of the softened NLP for a state/thrust sequence against the
+    /// current references: tracking and thrust cost plus the exact penalties of the
+    /// terminal-set and velocity-box violations (what the QP's slacks price).
     pub fn cost(&self, xs: &[State], us: &[Thrust], u_prev: &Thrust) -> f64 {
         let st = &self.settings;
         let n = st.horizon;
         let mut j = 0.0;
+        let mut box_violation = 0.0_f64;
         for k in 0..n {
             let e = state_difference(&self.refs[k], &xs[k]);
             let du = us[k] - if k == 0 { u_prev } else { &us[k - 1] };
@@ -319,8 +319,21 @@ impl Nmpc {
                 j += st.dt * (st.r[i] * us[k][i] * us[k][i] + st.s[i] * du[i] * du[i]);
             }
         }
+        for (k, x) in xs.iter().enumerate().skip(1) {
+            for c in 0..4 {
+                let ub = st.velocity_bounds[c] - st.tightening(k, 4 + c);
+                box_violation = box_violation.max(x[4 + c].abs() - ub);
+            }
+        }
         let e = state_difference(&self.refs[n], &xs[n]);
-        j + st.terminal_value(&e)
+        let v = st.terminal_value(&e);
+        let s_term = (v.sqrt() - st.terminal_eps2.sqrt()).max(0.0);
+        let s_box = box_violation.max(0.0);
+        j + v
+            + st.terminal_slack_linear * s_term
+            + st.terminal_slack_quadratic * s_term * s_term
+            + st.box_slack_linear * s_box
+            + st.box_slack_quadratic * s_box * s_box
     }
 }
 
