@@ -4,7 +4,11 @@
 CARGO ?= cargo
 RELEASE_BIN := target/release/etqmpc
 
-.PHONY: all build demo test lint rust-test clean
+# FMUs packed by `make fmu` into target/fmu/<id>.fmu; each is a cdylib crate built
+# with fmi2::export_fmi2!. Adding the controller FMU: append `etqmpc` here.
+FMUS := uuv_plant
+
+.PHONY: all build demo test lint rust-test fmu clean
 
 all: build
 
@@ -18,7 +22,13 @@ lint:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
-rust-test:
+# Release cdylibs and the packer, then one archive per FMU.
+fmu:
+	$(CARGO) build --release $(addprefix -p ,$(FMUS)) -p fmu-pack
+	$(foreach id,$(FMUS),target/release/fmu-pack $(id) target &&) true
+
+# The importer tests in fmu/tests load the packed target/fmu/*.fmu.
+rust-test: fmu
 	$(CARGO) test --workspace
 
 test: lint rust-test

@@ -72,7 +72,10 @@ pub fn finite(field: &str, value: f64) -> Result<(), ConfigError> {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(ConfigError::new(field, format!("must be finite, got {value}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be finite, got {value}"),
+        ))
     }
 }
 
@@ -92,7 +95,10 @@ pub fn non_negative(field: &str, value: f64) -> Result<(), ConfigError> {
     if value >= 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::new(field, format!("must be >= 0, got {value}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be >= 0, got {value}"),
+        ))
     }
 }
 

@@ -258,7 +258,10 @@ mod tests {
     fn theta_matches_spec_table() {
         let t = Thrusters::default();
         let th = t.theta();
-        let (c, s) = (std::f64::consts::FRAC_1_SQRT_2, std::f64::consts::FRAC_1_SQRT_2);
+        let (c, s) = (
+            std::f64::consts::FRAC_1_SQRT_2,
+            std::f64::consts::FRAC_1_SQRT_2,
+        );
         let z = 0.4 * s + 0.2 * c;
         assert!((t.params().moment_arm() - 0.424264).abs() < 1e-6);
         let expect = ThetaMatrix::from_row_slice(&[
@@ -328,7 +331,10 @@ mod tests {
     #[test]
     fn non_finite_tau_gives_zero() {
         let t = Thrusters::default();
-        assert_eq!(t.allocate(&Wrench::new(f64::NAN, 0.0, 0.0, 0.0)), Thrust::zeros());
+        assert_eq!(
+            t.allocate(&Wrench::new(f64::NAN, 0.0, 0.0, 0.0)),
+            Thrust::zeros()
+        );
     }
 
     #[test]

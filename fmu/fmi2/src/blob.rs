@@ -47,7 +47,9 @@ pub fn decode<'a>(guid: &str, blob: &'a [u8]) -> Result<(Header, &'a [u8]), Stri
     }
     let format = u32::from_le_bytes(head[8..12].try_into().unwrap_or_default());
     if format != FORMAT {
-        return Err(format!("serialized state has format {format}, expected {FORMAT}"));
+        return Err(format!(
+            "serialized state has format {format}, expected {FORMAT}"
+        ));
     }
     if &head[12..12 + GUID_LEN] != guid.as_bytes() {
         return Err(format!(

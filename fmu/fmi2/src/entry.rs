@@ -233,11 +233,19 @@ macro_rules! setter {
                     let vals = slice(value, nvr, "value[]")?;
                     let initialized = inst.initialized();
                     let Instance { vars, model, .. } = &mut *inst;
-                    set_values(vars, model, VarType::$ty, initialized, vrs, vals, |a, m, x| {
-                        if let Access::$variant(p) = a {
-                            *p(m) = $conv(x);
-                        }
-                    })?;
+                    set_values(
+                        vars,
+                        model,
+                        VarType::$ty,
+                        initialized,
+                        vrs,
+                        vals,
+                        |a, m, x| {
+                            if let Access::$variant(p) = a {
+                                *p(m) = $conv(x);
+                            }
+                        },
+                    )?;
                     inst.dirty = true;
                     Ok(Status::Ok)
                 })
@@ -247,15 +255,39 @@ macro_rules! setter {
 }
 
 getter!(get_real, GetReal, Real, fmi2Real, Real, |x: f64| x);
-getter!(get_integer, GetInteger, Integer, fmi2Integer, Integer, |x: i32| x);
-getter!(get_boolean, GetBoolean, Boolean, fmi2Boolean, Boolean, |x: bool| {
-    x as fmi2Boolean
-});
+getter!(
+    get_integer,
+    GetInteger,
+    Integer,
+    fmi2Integer,
+    Integer,
+    |x: i32| x
+);
+getter!(
+    get_boolean,
+    GetBoolean,
+    Boolean,
+    fmi2Boolean,
+    Boolean,
+    |x: bool| { x as fmi2Boolean }
+);
 setter!(set_real, SetReal, Real, fmi2Real, Real, |x: f64| x);
-setter!(set_integer, SetInteger, Integer, fmi2Integer, Integer, |x: i32| x);
-setter!(set_boolean, SetBoolean, Boolean, fmi2Boolean, Boolean, |x: c_int| {
-    x != 0
-});
+setter!(
+    set_integer,
+    SetInteger,
+    Integer,
+    fmi2Integer,
+    Integer,
+    |x: i32| x
+);
+setter!(
+    set_boolean,
+    SetBoolean,
+    Boolean,
+    fmi2Boolean,
+    Boolean,
+    |x: c_int| { x != 0 }
+);
 
 fn no_strings(vrs: &[fmi2ValueReference]) -> Outcome {
     match vrs.first() {
@@ -567,7 +599,9 @@ macro_rules! status_fn {
     };
 }
 
-status_fn!(get_status, GetStatus, Status, |inst, _kind, _out| None::<Outcome>);
+status_fn!(get_status, GetStatus, Status, |inst, _kind, _out| None::<
+    Outcome,
+>);
 status_fn!(
     get_real_status,
     GetRealStatus,
@@ -577,9 +611,12 @@ status_fn!(
         Ok(Status::Ok)
     })
 );
-status_fn!(get_integer_status, GetIntegerStatus, fmi2Integer, |inst, _kind, _out| {
-    None::<Outcome>
-});
+status_fn!(
+    get_integer_status,
+    GetIntegerStatus,
+    fmi2Integer,
+    |inst, _kind, _out| { None::<Outcome> }
+);
 status_fn!(
     get_boolean_status,
     GetBooleanStatus,
@@ -590,9 +627,12 @@ status_fn!(
         Ok(Status::Ok)
     })
 );
-status_fn!(get_string_status, GetStringStatus, fmi2String, |inst, _kind, _out| {
-    None::<Outcome>
-});
+status_fn!(
+    get_string_status,
+    GetStringStatus,
+    fmi2String,
+    |inst, _kind, _out| { None::<Outcome> }
+);
 
 /// Current FMI state of an instance (for tests).
 ///

@@ -63,9 +63,9 @@ pub const SYMBOL_DOCUMENTATION: &str = "fmu_glue_documentation";
 macro_rules! export_fmi2 {
     ($model:ty) => {
         const _: () = {
+            use ::std::ffi::{c_char, c_int};
             use $crate::entry as e;
             use $crate::types::*;
-            use ::std::ffi::{c_char, c_int};
 
             /// # Safety
             /// FMI 2.0 contract.
@@ -274,8 +274,18 @@ macro_rules! export_fmi2 {
             }
             $crate::__export_status!($model, fmi2GetStatus, get_status, Status);
             $crate::__export_status!($model, fmi2GetRealStatus, get_real_status, fmi2Real);
-            $crate::__export_status!($model, fmi2GetIntegerStatus, get_integer_status, fmi2Integer);
-            $crate::__export_status!($model, fmi2GetBooleanStatus, get_boolean_status, fmi2Boolean);
+            $crate::__export_status!(
+                $model,
+                fmi2GetIntegerStatus,
+                get_integer_status,
+                fmi2Integer
+            );
+            $crate::__export_status!(
+                $model,
+                fmi2GetBooleanStatus,
+                get_boolean_status,
+                fmi2Boolean
+            );
             $crate::__export_status!($model, fmi2GetStringStatus, get_string_status, fmi2String);
 
             /// Packing helper (not FMI): this binary's `modelDescription.xml`.

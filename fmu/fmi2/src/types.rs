@@ -55,14 +55,7 @@ pub const FMI2_TERMINATED: c_int = 3;
 /// printf-style C variadic. We always call it with message `"%s"` and our text as
 /// the single argument, so a `%` in our text is never interpreted.
 pub type CallbackLogger = Option<
-    unsafe extern "C" fn(
-        fmi2ComponentEnvironment,
-        fmi2String,
-        Status,
-        fmi2String,
-        fmi2String,
-        ...
-    ),
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, Status, fmi2String, fmi2String, ...),
 >;
 pub type CallbackAllocateMemory = Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>;
 pub type CallbackFreeMemory = Option<unsafe extern "C" fn(*mut c_void)>;
@@ -108,8 +101,12 @@ pub mod signatures {
         fmi2Real,
     ) -> Status;
     pub type ComponentOnly = unsafe extern "C" fn(fmi2Component) -> Status;
-    pub type GetReal =
-        unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut fmi2Real) -> Status;
+    pub type GetReal = unsafe extern "C" fn(
+        fmi2Component,
+        *const fmi2ValueReference,
+        usize,
+        *mut fmi2Real,
+    ) -> Status;
     pub type GetInteger = unsafe extern "C" fn(
         fmi2Component,
         *const fmi2ValueReference,
@@ -184,7 +181,8 @@ pub mod signatures {
         *const fmi2Integer,
         *mut fmi2Real,
     ) -> Status;
-    pub type DoStep = unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> Status;
+    pub type DoStep =
+        unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> Status;
     pub type GetStatus = unsafe extern "C" fn(fmi2Component, c_int, *mut Status) -> Status;
     pub type GetRealStatus = unsafe extern "C" fn(fmi2Component, c_int, *mut fmi2Real) -> Status;
     pub type GetIntegerStatus =

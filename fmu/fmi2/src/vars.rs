@@ -152,7 +152,11 @@ impl<M> Variable<M> {
     where
         F: for<'a> Fn(&'a mut M) -> &'a mut i32 + Send + Sync + 'static,
     {
-        Self::new(name, Variability::Discrete, Access::Integer(Box::new(place)))
+        Self::new(
+            name,
+            Variability::Discrete,
+            Access::Integer(Box::new(place)),
+        )
     }
 
     /// A discrete Boolean stored at `place(model)`.
@@ -160,7 +164,11 @@ impl<M> Variable<M> {
     where
         F: for<'a> Fn(&'a mut M) -> &'a mut bool + Send + Sync + 'static,
     {
-        Self::new(name, Variability::Discrete, Access::Boolean(Box::new(place)))
+        Self::new(
+            name,
+            Variability::Discrete,
+            Access::Boolean(Box::new(place)),
+        )
     }
 
     /// Input: set by the master, held over a step (no `initial`, start required).
@@ -360,8 +368,9 @@ mod tests {
             Variable::real("a", |m: &mut M| &mut m.a).input(),
         ];
         assert!(validate(&dup).unwrap_err().contains("duplicate"));
-        let unit: Vec<Variable<M>> =
-            vec![Variable::real("a", |m: &mut M| &mut m.a).output().unit("furlong")];
+        let unit: Vec<Variable<M>> = vec![Variable::real("a", |m: &mut M| &mut m.a)
+            .output()
+            .unit("furlong")];
         assert!(validate(&unit).is_err());
         let mut bad_initial = Variable::real("a", |m: &mut M| &mut m.a).input();
         bad_initial.initial = Some(Initial::Exact);

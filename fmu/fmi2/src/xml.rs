@@ -150,7 +150,11 @@ pub fn model_description<M: Model>() -> String {
         escape(info.description),
         escape(info.version)
     );
-    let _ = write!(x, r#"  <CoSimulation modelIdentifier="{}""#, info.model_identifier);
+    let _ = write!(
+        x,
+        r#"  <CoSimulation modelIdentifier="{}""#,
+        info.model_identifier
+    );
     for (k, v) in CAPABILITIES {
         let _ = write!(x, r#" {k}="{v}""#);
     }

@@ -68,7 +68,8 @@ impl Model for Plant {
     const INFO: ModelInfo = ModelInfo {
         model_identifier: "uuv_plant",
         model_name: "uuv_plant",
-        description: "Nominal 4-DOF UUV (x, y, z, psi) with six thrusters, RK4, inputs held per step",
+        description:
+            "Nominal 4-DOF UUV (x, y, z, psi) with six thrusters, RK4, inputs held per step",
         version: env!("CARGO_PKG_VERSION"),
         default_experiment: DefaultExperiment {
             start_time: 0.0,
@@ -215,7 +216,15 @@ mod tests {
         let vars = Plant::variables();
         fmi2::vars::validate(&vars).unwrap();
         let names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
-        for n in ["thrust[1]", "thrust[6]", "dist.X", "dist.N", "x", "r", "init.psi"] {
+        for n in [
+            "thrust[1]",
+            "thrust[6]",
+            "dist.X",
+            "dist.N",
+            "x",
+            "r",
+            "init.psi",
+        ] {
             assert!(names.contains(&n), "{n}");
         }
         let outs: Vec<&str> = xml::output_indices(&vars)
