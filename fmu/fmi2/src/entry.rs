@@ -138,7 +138,7 @@ pub unsafe fn setup_experiment<M: Model>(
             if !start_time.is_finite() {
                 return Err(format!("startTime must be finite, got {start_time}"));
             }
-            if stop_time_defined != 0 && !(stop_time >= start_time) {
+            if stop_time_defined != 0 && (stop_time.is_nan() || stop_time < start_time) {
                 return Err(format!(
                     "stopTime {stop_time} is before startTime {start_time}"
                 ));

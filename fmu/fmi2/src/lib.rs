@@ -47,6 +47,9 @@ pub mod types;
 pub mod vars;
 pub mod xml;
 
+#[cfg(test)]
+mod tests;
+
 pub use model::{DefaultExperiment, Log, Model, ModelInfo};
 pub use vars::{Causality, Initial, Variability, Variable};
 
