@@ -7,6 +7,8 @@ RELEASE_BIN := target/release/etqmpc
 # FMUs packed by `make fmu` into target/fmu/<id>.fmu; each is a cdylib crate built
 # with fmi2::export_fmi2!. Adding the controller FMU: append `etqmpc` here.
 FMUS := uuv_plant
+# Built beside them for the importer tests only (not packed).
+FMU_FIXTURES := panic_fixture
 
 .PHONY: all build demo test lint rust-test fmu clean
 
@@ -24,7 +26,7 @@ lint:
 
 # Release cdylibs and the packer, then one archive per FMU.
 fmu:
-	$(CARGO) build --release $(addprefix -p ,$(FMUS)) -p fmu-pack
+	$(CARGO) build --release $(addprefix -p ,$(FMUS) $(FMU_FIXTURES)) -p fmu-pack
 	$(foreach id,$(FMUS),target/release/fmu-pack $(id) target &&) true
 
 # The importer tests in fmu/tests load the packed target/fmu/*.fmu.

@@ -66,6 +66,15 @@ pub const SYMBOL_DOCUMENTATION: &str = "fmu_glue_documentation";
 macro_rules! export_fmi2 {
     ($model:ty) => {
         const _: () = {
+            // libgcc's unwinder linked in whole from the static libgcc_eh.a, so the
+            // .so needs nothing outside glibc (std asks for libgcc_s.so.1, which the
+            // linker's --as-needed then drops). `-static-libgcc` alone does not do
+            // it: std names gcc_s explicitly. Panics still unwind to catch_unwind
+            // (tested on the packed binary); the unwinder's symbols stay local.
+            #[cfg(all(target_os = "linux", target_env = "gnu"))]
+            #[link(name = "gcc_eh", kind = "static", modifiers = "+whole-archive")]
+            extern "C" {}
+
             use ::std::ffi::{c_char, c_int};
             use $crate::entry as e;
             use $crate::types::*;

@@ -113,6 +113,16 @@ impl Fmu {
         let entries = zip.file_names().map(str::to_owned).collect();
         let md_path = dir.join("modelDescription.xml");
         let model_description = std::fs::read_to_string(&md_path).map_err(|e| e.to_string())?;
+        let so = dir.join("binaries/linux64").join(format!("{id}.so"));
+        Self::load(&so, dir, entries, model_description)
+    }
+
+    fn load(
+        so: &Path,
+        dir: PathBuf,
+        entries: Vec<String>,
+        model_description: String,
+    ) -> Result<Self, String> {
         let guid = attr(&model_description, "guid")
             .ok_or("no guid in modelDescription.xml")?
             .to_owned();
@@ -124,9 +134,8 @@ impl Fmu {
                 Some((name, attr(t, "valueReference")?.parse().ok()?))
             })
             .collect();
-        let so = dir.join("binaries/linux64").join(format!("{id}.so"));
         // SAFETY: loading the FMU binary under test.
-        let lib = unsafe { Library::new(&so) }.map_err(|e| e.to_string())?;
+        let lib = unsafe { Library::new(so) }.map_err(|e| e.to_string())?;
         // SAFETY: an FMI 2.0 CS binary.
         let api = unsafe { Api::load(&lib) }?;
         Ok(Self {
@@ -144,6 +153,25 @@ impl Fmu {
     pub fn plant() -> &'static Fmu {
         static F: OnceLock<Fmu> = OnceLock::new();
         F.get_or_init(|| Fmu::open("uuv_plant").unwrap_or_else(|e| panic!("{e}")))
+    }
+
+    /// A test-fixture binary, unpacked in `target/release/lib<id>.so`; its model
+    /// description comes from the glue's `fmu_glue_model_description` symbol.
+    pub fn fixture(id: &str) -> &'static Fmu {
+        static F: OnceLock<Fmu> = OnceLock::new();
+        F.get_or_init(|| {
+            let so = target_dir().join("release").join(format!("lib{id}.so"));
+            let md = (|| unsafe {
+                let lib = Library::new(&so).map_err(|e| format!("{e}. Run `make fmu` first."))?;
+                let f = lib
+                    .get::<unsafe extern "C" fn() -> *const c_char>(b"fmu_glue_model_description\0")
+                    .map_err(|e| e.to_string())?;
+                Ok::<_, String>(CStr::from_ptr(f()).to_string_lossy().into_owned())
+            })()
+            .unwrap_or_else(|e| panic!("{}: {e}", so.display()));
+            let dir = so.parent().unwrap().to_path_buf();
+            Fmu::load(&so, dir, Vec::new(), md).unwrap_or_else(|e| panic!("{e}"))
+        })
     }
 
     /// Value reference of a variable, by name, from modelDescription.xml.
