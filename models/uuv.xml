@@ -1,0 +1,95 @@
+<!--
+  UUV for the ETQMPC docking plant (SPEC §1-§3).
+
+  Frames: MuJoCo body frame FLU (x forward, y port, z up), origin at the centre of
+  gravity G; the SPEC's FRD frame is this one turned by pi about x
+  (plant_mujoco/frames.py is the only place that converts).
+
+  No joint here: the scene (plant_mujoco/scene.py) attaches this model with a free
+  joint (fidelity "fluid") or with world slide joints x, y, z and a yaw hinge
+  (fidelity "matched"), and sets density, current (option/wind) and armature.
+
+  Mass and inertia: composite of the hull body and two point masses, total 116 kg,
+  inertia about G diag(9.3, 14.9, 13.1) kg m^2 (SPEC §2):
+    hull body        104.4 kg, diag(8.836, 14.436, 13.1) at G
+    buoyancy_centre    5.8 kg at z = +0.2 m, gravcomp 2 (net lift 5.8 g)
+    ballast_keel       5.8 kg at z = -0.2 m, gravcomp 0 (net weight 5.8 g)
+  Point masses add 2 * 5.8 * 0.2^2 = 0.464 kg m^2 to Ixx and Iyy. The composite
+  centre of mass stays at G. Total gravcomp force 104.4 g + 2 * 5.8 g = 116 g, so
+  buoyancy = weight (W = B, SPEC §2); its centre lies 2 * 5.8 * 0.2 / 116 = 0.02 m
+  above G (BG = 2 cm), which gives roll and pitch a restoring moment of
+  2 * 5.8 * 9.81 * 0.2 * sin(angle) = 22.8 sin(angle) N m.
+
+  Hull: ellipsoid 1.6 m x 0.4 m x 0.7 m (semi-axes 0.8, 0.2, 0.35), a deep,
+  hover-capable hull: SPEC §2's sway drag is about twice its heave drag, which an
+  ellipsoid matches only if it is taller than wide. fluidcoef (blunt, slender,
+  angular, Kutta, Magnus) comes from plant_mujoco.calibration.fit_fluidcoef for
+  these semi-axes and density 1025 (Kutta and Magnus left at MuJoCo's defaults);
+  tests/python/test_mujoco_calibration.py checks it by simulation.
+
+  Thrusters (SPEC §3, chi = 45 deg, beta = 0, a = 0.4 m, b = 0.8 m), positions and
+  directions written in FLU (FRD (x, y, z) -> FLU (x, -y, -z)); each motor pushes
+  along its gear direction at its site, ctrl in N, |ctrl| <= 500:
+    T1 FRD (+b/2, +a/2) dir (c, -s, 0) -> site ( 0.4, -0.2, 0) gear ( c,  s, 0)
+    T2 FRD (+b/2, -a/2) dir (c, +s, 0) -> site ( 0.4,  0.2, 0) gear ( c, -s, 0)
+    T3 FRD (-b/2, +a/2) dir (c, +s, 0) -> site (-0.4, -0.2, 0) gear ( c, -s, 0)
+    T4 FRD (-b/2, -a/2) dir (c, -s, 0) -> site (-0.4,  0.2, 0) gear ( c,  s, 0)
+    T5 FRD (+b/4, 0)    dir (0, 0, 1)  -> site ( 0.2,  0,   0) gear ( 0,  0, -1)
+    T6 FRD (-b/4, 0)    dir (0, 0, 1)  -> site (-0.2,  0,   0) gear ( 0,  0, -1)
+  (positive T5 + T6 pushes down, +z NED).
+
+  Nose probe: capsule on the bow axis, tip (site "probe") 0.95 m ahead of G.
+-->
+<mujoco model="uuv">
+  <compiler angle="radian"/>
+
+  <default>
+    <default class="thruster">
+      <site type="cylinder" size="0.03 0.02" rgba="0.9 0.5 0.1 1" group="3"/>
+      <motor ctrllimited="true" ctrlrange="-500 500"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <body name="hull" pos="0 0 0" gravcomp="1">
+      <inertial pos="0 0 0" mass="104.4" diaginertia="8.836 14.436 13.1"/>
+      <geom name="hull" type="ellipsoid" size="0.8 0.2 0.35" rgba="0.95 0.8 0.1 1"
+            fluidshape="ellipsoid" fluidcoef="0.5296 0.1663 0.3415 1.0 1.0"/>
+      <geom name="probe" type="capsule" fromto="0.70 0 0 0.93 0 0" size="0.02"
+            rgba="0.6 0.6 0.6 1"/>
+      <site name="G" pos="0 0 0" size="0.03" rgba="1 0 0 1"/>
+      <site name="probe" pos="0.95 0 0" size="0.015" rgba="0 1 0 1"/>
+
+      <site name="t1" class="thruster" pos=" 0.4 -0.2 0"/>
+      <site name="t2" class="thruster" pos=" 0.4  0.2 0"/>
+      <site name="t3" class="thruster" pos="-0.4 -0.2 0"/>
+      <site name="t4" class="thruster" pos="-0.4  0.2 0"/>
+      <site name="t5" class="thruster" pos=" 0.2  0   0"/>
+      <site name="t6" class="thruster" pos="-0.2  0   0"/>
+
+      <body name="buoyancy_centre" pos="0 0 0.2" gravcomp="2">
+        <inertial pos="0 0 0" mass="5.8" diaginertia="1e-6 1e-6 1e-6"/>
+      </body>
+      <body name="ballast_keel" pos="0 0 -0.2" gravcomp="0">
+        <inertial pos="0 0 0" mass="5.8" diaginertia="1e-6 1e-6 1e-6"/>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <motor name="T1" class="thruster" site="t1" gear="0.70710678  0.70710678  0 0 0 0"/>
+    <motor name="T2" class="thruster" site="t2" gear="0.70710678 -0.70710678  0 0 0 0"/>
+    <motor name="T3" class="thruster" site="t3" gear="0.70710678 -0.70710678  0 0 0 0"/>
+    <motor name="T4" class="thruster" site="t4" gear="0.70710678  0.70710678  0 0 0 0"/>
+    <motor name="T5" class="thruster" site="t5" gear="0 0 -1 0 0 0"/>
+    <motor name="T6" class="thruster" site="t6" gear="0 0 -1 0 0 0"/>
+  </actuator>
+
+  <sensor>
+    <framepos name="pos" objtype="site" objname="G"/>
+    <framequat name="quat" objtype="site" objname="G"/>
+    <velocimeter name="vel" site="G"/>
+    <gyro name="gyro" site="G"/>
+    <framepos name="probe_pos" objtype="site" objname="probe"/>
+  </sensor>
+</mujoco>

@@ -1,0 +1,118 @@
+"""Calibration of MuJoCo's ellipsoid fluid model against SPEC §2 damping.
+
+MuJoCo's ellipsoid model (computation/fluid.rst) has, with viscosity 0, only
+quadratic drag. For motion along one semi-axis i of an ellipsoid with semi-axes
+r = (rx, ry, rz) it reduces to ``f_i = -k_i |v_i| v_i`` with
+
+    k_i = rho * (C_blunt * A_i + C_slender * (A_max - A_i)),
+    A_i = pi * r_j * r_k,  A_max = pi * r_max * r_mid,
+
+and for rotation about z (when rz's swept inertia is the largest, as here)
+``g_z = -rho * C_angular * I_Dz |w_z| w_z`` with ``I_Dz = 8 pi / 15 rz max(rx, ry)^4``.
+
+SPEC §2 has linear + quadratic damping, so a purely quadratic model can match it
+only approximately: ``fit_fluidcoef`` picks (C_blunt, C_slender) that minimise the
+largest relative error of the steady speed ``sqrt(F / k_i)`` against the SPEC
+root of ``lin s + quad s^2 = F`` over the calibration forces for surge, sway and
+heave, and C_angular the same way for yaw. The hull semi-axes are a design choice
+(models/uuv.xml): with the SPEC's sway drag about twice its heave drag, the
+ellipsoid must be taller than wide, or no coefficients reach 15 %.
+
+``measure_steady_speeds`` checks the result by simulation in the full plant.
+Run ``python -m plant_mujoco calibrate`` to print both.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .spec_model import SpecParams, steady_speed
+
+#: Forces (N) for surge, sway, heave and moments (N m) for yaw used in the fit.
+CALIBRATION_FORCES = (100.0, 400.0, 800.0)
+CALIBRATION_MOMENTS = (10.0, 30.0, 60.0)
+#: Index into SpecParams.lin_damping / quad_damping for each calibrated axis.
+AXES = {"surge": 0, "sway": 1, "heave": 2}
+
+
+@dataclass(frozen=True)
+class FluidCoef:
+    """The five MuJoCo fluidcoef entries."""
+
+    blunt: float
+    slender: float
+    angular: float
+    kutta: float = 1.0
+    magnus: float = 1.0
+
+    def as_tuple(self) -> tuple[float, float, float, float, float]:
+        return (self.blunt, self.slender, self.angular, self.kutta, self.magnus)
+
+
+def axis_drag_coefficients(
+    semi_axes: tuple[float, float, float], blunt: float, slender: float, density: float
+) -> np.ndarray:
+    """k_i (N s^2/m^2) of MuJoCo's ellipsoid drag for motion along each body axis."""
+    r = np.asarray(semi_axes, dtype=float)
+    r_sorted = np.sort(r)
+    a_max = math.pi * r_sorted[2] * r_sorted[1]
+    a_proj = math.pi * np.array([r[1] * r[2], r[0] * r[2], r[0] * r[1]])
+    return density * (blunt * a_proj + slender * (a_max - a_proj))
+
+
+def yaw_drag_coefficient(
+    semi_axes: tuple[float, float, float], angular: float, slender: float, density: float
+) -> float:
+    """k_r (N m s^2) of MuJoCo's angular drag for rotation about the body z axis."""
+    rx, ry, rz = semi_axes
+    i_d = (8 * math.pi / 15) * np.array(
+        [rx * max(ry, rz) ** 4, ry * max(rx, rz) ** 4, rz * max(rx, ry) ** 4]
+    )
+    return density * (angular * i_d[2] + slender * (i_d.max() - i_d[2]))
+
+
+def spec_speed(axis: str, force: float, spec: SpecParams = SpecParams()) -> float:
+    """SPEC §2 steady speed along `axis` ('surge', 'sway', 'heave', 'yaw') under `force`."""
+    i = 3 if axis == "yaw" else AXES[axis]
+    return steady_speed(spec.lin_damping[i], spec.quad_damping[i], force)
+
+
+def _relative_errors(k: np.ndarray, spec: SpecParams) -> np.ndarray:
+    errs = []
+    for axis, i in AXES.items():
+        for f in CALIBRATION_FORCES:
+            errs.append(math.sqrt(f / k[i]) / spec_speed(axis, f, spec) - 1.0)
+    return np.array(errs)
+
+
+def fit_fluidcoef(
+    semi_axes: tuple[float, float, float],
+    density: float = 1025.0,
+    spec: SpecParams = SpecParams(),
+) -> FluidCoef:
+    """Minimax fit of (blunt, slender) for surge/sway/heave and angular for yaw."""
+
+    def worst(p: np.ndarray) -> float:
+        if p[0] <= 0 or p[1] < 0:
+            return 1e9
+        k = axis_drag_coefficients(semi_axes, p[0], p[1], density)
+        return float(np.abs(_relative_errors(k, spec)).max())
+
+    lin = minimize(worst, x0=[0.5, 0.25], method="Nelder-Mead",
+                   options={"xatol": 1e-7, "fatol": 1e-10, "maxiter": 4000})
+    blunt, slender = (float(v) for v in lin.x)
+
+    def worst_yaw(p: np.ndarray) -> float:
+        if p[0] <= 0:
+            return 1e9
+        k = yaw_drag_coefficient(semi_axes, p[0], slender, density)
+        return max(abs(math.sqrt(n / k) / spec_speed("yaw", n, spec) - 1.0)
+                   for n in CALIBRATION_MOMENTS)
+
+    ang = minimize(worst_yaw, x0=[1.0], method="Nelder-Mead",
+                   options={"xatol": 1e-7, "fatol": 1e-10})
+    return FluidCoef(blunt=blunt, slender=slender, angular=float(ang.x[0]))

@@ -1,0 +1,333 @@
+"""The UUV plant: the composed MuJoCo scene stepped through dm_control's Physics.
+
+State in and out is SPEC §1: NED position, heading psi, FRD body velocity
+[u, v, w, r]; roll and pitch are reported beside it. All conversion to MuJoCo's
+frames goes through frames.py.
+
+Per MuJoCo step (``PlantConfig.scene.timestep``; ``step(thrust, dt)`` runs
+dt / timestep of them with the thrust held):
+
+1. the HOV mocap body is put at its pose for the step's start time;
+2. applied forces are computed from the state (``xfrc_applied`` on the hull):
+   matched: SPEC §2 body-frame damping on the velocity relative to the current
+   and the Coriolis terms MuJoCo's inertia does not produce; both fidelities: the
+   added-mass remainder (added_mass.py, fixed-point iteration warm started from
+   the previous step) and the optional NED disturbance (SPEC §9 Case II);
+3. dm_control's ``Physics.step`` advances; it raises ``PhysicsError`` on any MuJoCo
+   warning (check_invalid_state), which the plant re-raises as ``PlantError`` with
+   the time, as it does for non-finite or diverging states.
+
+There is no randomness in the plant (no noise model), so two runs from the same
+reset give identical arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+from dm_control.rl.control import PhysicsError
+
+from . import frames
+from .added_mass import AddedMassRemainder
+from .dock_detector import DockCriteria, DockStatus, detect
+from .hov import HovMotion
+from .scene import SceneConfig, build_scene, translational_armature, uuv_joints
+from .spec_model import SpecParams, ThrusterLayout
+
+THRUSTERS = tuple(f"uuv/T{i}" for i in range(1, 7))
+HULL_BODY = "uuv/hull"
+HOV_MOCAP = "hov/"
+CRADLE_GEOM_PREFIXES = ("hov/rail_", "hov/stop_plate", "hov/petal", "hov/funnel_post")
+
+
+class PlantError(RuntimeError):
+    """Bad input to the plant or bad physics (NaN, divergence, MuJoCo warning)."""
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    #: Fixed-point iterations per MuJoCo step for the added-mass remainder (>= 0;
+    #: 0 uses the previous step's acceleration alone).
+    added_mass_iterations: int = 2
+    #: Divergence limits: the run stops when a speed or rate exceeds these.
+    max_speed: float = 20.0  # m/s
+    max_rate: float = 20.0  # rad/s
+    max_distance: float = 1.0e4  # m from the NED origin
+    dock: DockCriteria = field(default_factory=DockCriteria)
+
+    def validate(self) -> None:
+        self.scene.validate()
+        self.dock.validate()
+        if not (isinstance(self.added_mass_iterations, int) and 0 <= self.added_mass_iterations <= 50):
+            raise ValueError(f"added_mass_iterations must be an integer in [0, 50], got {self.added_mass_iterations}")
+        for name in ("max_speed", "max_rate", "max_distance"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v}")
+
+
+@dataclass(frozen=True)
+class PlantState:
+    t: float
+    #: SPEC §1 state [x, y, z, psi, u, v, w, r] (NED, FRD, psi in (-pi, pi]).
+    x: np.ndarray
+    roll: float
+    pitch: float
+
+
+class Plant:
+    """UUV + moving HOV dock in MuJoCo. Construct, ``reset``, then ``step``."""
+
+    def __init__(self, config: PlantConfig = PlantConfig(), spec: SpecParams = SpecParams(),
+                 thrusters: ThrusterLayout = ThrusterLayout()):
+        config.validate()
+        self.config = config
+        self.spec = spec
+        self.u_max = thrusters.u_max
+        self.fidelity = config.scene.fidelity
+        self.mjcf_model = build_scene(config.scene, spec)
+        self.physics = mjcf.Physics.from_mjcf_model(self.mjcf_model)
+        # fluid: [free]; matched: [x, y, z, yaw] (world slides and yaw hinge).
+        self._joints = uuv_joints(self.mjcf_model)
+        self._current_mj = frames.flip(config.scene.current_ned)
+        self._hov = HovMotion()
+        self._disturbance = np.zeros(4)  # NED X, Y, Z (N) and N (N m)
+        self._nudot = np.zeros(3)
+        self._added = self._setup_added_mass()
+        self._hull_geoms, self._cradle_geoms = self._contact_geom_ids()
+
+    # ---- set-up ---------------------------------------------------------------
+
+    def _setup_added_mass(self) -> AddedMassRemainder | None:
+        spec = self.spec
+        arm = translational_armature(spec)
+        m_iso = spec.mass + arm
+        if self.fidelity == "matched":
+            # Armature (scene.py): x, y slides 477.2, z slide 383, yaw hinge 15.9.
+            delta = np.array([spec.added_mass[0] - arm, 0.0, 0.0])
+            return AddedMassRemainder(delta, m_iso)
+        if not self.config.scene.fluid_added_mass:
+            return None
+        # Free joint: 3 world-frame translational dofs, 3 body-frame rotational dofs.
+        dofs = self._free_dofs()
+        self.physics.model.dof_armature[dofs[:3]] = arm
+        self.physics.model.dof_armature[dofs[3:]] = spec.added_inertia
+        mujoco.mj_setConst(self.physics.model.ptr, self.physics.data.ptr)
+        delta = np.array(spec.added_mass) - arm
+        return AddedMassRemainder(delta, m_iso, rot_armature=np.array(spec.added_inertia))
+
+    def _free_dofs(self) -> np.ndarray:
+        jid = self.physics.model.name2id(self._joints[0], "joint")
+        adr = self.physics.model.jnt_dofadr[jid]
+        return np.arange(adr, adr + 6)
+
+    def _contact_geom_ids(self) -> tuple[frozenset[int], frozenset[int]]:
+        model = self.physics.model
+        hull_body = model.name2id(HULL_BODY, "body")
+        hull, cradle = set(), set()
+        for g in range(model.ngeom):
+            name = model.id2name(g, "geom") or ""
+            if model.geom_bodyid[g] == hull_body:
+                hull.add(g)
+            elif name.startswith(CRADLE_GEOM_PREFIXES):
+                cradle.add(g)
+        return frozenset(hull), frozenset(cradle)
+
+    # ---- public API -----------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return float(self.physics.data.time)
+
+    @property
+    def hov(self) -> HovMotion:
+        return self._hov
+
+    def reset(self, state0=np.zeros(8), hov: HovMotion = HovMotion(),
+              roll: float = 0.0, pitch: float = 0.0) -> PlantState:
+        """Put the UUV at SPEC §1 state `state0` (NED/FRD) and the dock at `hov`'s t = 0 pose."""
+        x0 = np.asarray(state0, dtype=float)
+        if x0.shape != (8,) or not np.all(np.isfinite(x0)):
+            raise PlantError(f"state0 must be 8 finite numbers [x, y, z, psi, u, v, w, r], got {state0}")
+        if not (math.isfinite(roll) and math.isfinite(pitch)):
+            raise PlantError(f"roll and pitch must be finite, got {roll}, {pitch}")
+        if self.fidelity == "matched" and (roll != 0.0 or pitch != 0.0):
+            raise PlantError("the matched fidelity has no roll or pitch: both must be 0")
+        try:
+            hov.validate()
+        except ValueError as e:
+            raise PlantError(str(e)) from e
+        self._hov = hov
+        self._disturbance = np.zeros(4)
+        self._nudot = np.zeros(3)
+        self.physics.reset()
+        self._set_uuv_state(x0, roll, pitch)
+        self._place_hov(0.0)
+        self._forward()
+        return self.state()
+
+    def set_disturbance(self, force_ned=(0.0, 0.0, 0.0), moment_n: float = 0.0) -> None:
+        """Constant disturbance on the plant: NED force (N) at G and yaw moment (N m)."""
+        f = np.asarray(force_ned, dtype=float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)) or not math.isfinite(moment_n):
+            raise PlantError(f"disturbance must be a finite NED force (3) and moment, got {force_ned}, {moment_n}")
+        self._disturbance = np.array([*f, moment_n])
+
+    def step(self, thrust, dt: float) -> PlantState:
+        """Apply `thrust` (6 forces, N, clipped to +-u_max) for `dt` seconds."""
+        u = np.asarray(thrust, dtype=float)
+        if u.shape != (6,):
+            raise PlantError(f"thrust must have 6 entries, got shape {u.shape}")
+        bad = np.flatnonzero(~np.isfinite(u))
+        if bad.size:
+            raise PlantError(f"thrust[{bad[0] + 1}] is {u[bad[0]]} at t = {self.time:.4f} s: thrust must be finite")
+        h = self.physics.model.opt.timestep
+        n = round(dt / h)
+        if not (math.isfinite(dt) and n >= 1 and abs(n * h - dt) <= 1e-9 * max(1.0, dt)):
+            raise PlantError(f"dt must be a positive integer multiple of the timestep {h} s, got {dt}")
+        self.physics.named.data.ctrl[list(THRUSTERS)] = np.clip(u, -self.u_max, self.u_max)
+        for _ in range(n):
+            self._substep()
+        return self.state()
+
+    def state(self) -> PlantState:
+        sd = self.physics.named.data.sensordata
+        pos = frames.flip(sd["uuv/pos"])
+        roll, pitch, psi = frames.ned_euler_from_mj_quat(sd["uuv/quat"])
+        nu = frames.flip(sd["uuv/vel"])
+        omega = frames.flip(sd["uuv/gyro"])
+        x = np.array([pos[0], pos[1], pos[2], psi, nu[0], nu[1], nu[2], omega[2]])
+        return PlantState(t=self.time, x=x, roll=roll, pitch=pitch)
+
+    def hov_pose(self) -> np.ndarray:
+        """Dock origin O: NED [x, y, z, psi] now."""
+        return self._hov.pose(self.time)
+
+    def uuv_velocity_ned(self) -> np.ndarray:
+        """Velocity of G in NED."""
+        rot = self.physics.named.data.xmat[HULL_BODY].reshape(3, 3)
+        return frames.flip(rot @ self.physics.named.data.sensordata["uuv/vel"])
+
+    def dock_status(self) -> DockStatus:
+        sd = self.physics.named.data.sensordata
+        throat = frames.flip(self.physics.named.data.site_xpos["hov/throat"])
+        return detect(
+            probe_ned=frames.flip(sd["uuv/probe_pos"]),
+            throat_ned=throat,
+            uuv_velocity_ned=self.uuv_velocity_ned(),
+            hov_velocity_ned=self._hov.velocity_ned(),
+            cradle_contact=self.cradle_contact(),
+            criteria=self.config.dock,
+        )
+
+    def cradle_contact(self) -> bool:
+        data = self.physics.data
+        for i in range(data.ncon):
+            g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
+            if (g1 in self._hull_geoms and g2 in self._cradle_geoms) or (
+                g2 in self._hull_geoms and g1 in self._cradle_geoms
+            ):
+                return True
+        return False
+
+    # ---- internals ------------------------------------------------------------
+
+    def _set_uuv_state(self, x0: np.ndarray, roll: float, pitch: float) -> None:
+        named = self.physics.named.data
+        p_mj = frames.flip(x0[:3])
+        nu_flu = frames.flip(x0[4:7])
+        omega_flu = frames.flip([0.0, 0.0, x0[7]])
+        quat = frames.mj_quat_from_ned_euler(roll, pitch, x0[3])
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, quat)
+        v_world = rot.reshape(3, 3) @ nu_flu
+        if self.fidelity == "fluid":
+            named.qpos[self._joints[0]] = np.concatenate([p_mj, quat])
+            named.qvel[self._joints[0]] = np.concatenate([v_world, omega_flu])
+        else:
+            named.qpos[self._joints] = [*p_mj, -x0[3]]
+            named.qvel[self._joints] = [*v_world, omega_flu[2]]
+
+    def _place_hov(self, t: float) -> None:
+        x, y, z, psi = self._hov.pose(t)
+        named = self.physics.named.data
+        named.mocap_pos[HOV_MOCAP] = frames.flip([x, y, z])
+        named.mocap_quat[HOV_MOCAP] = frames.mj_quat_from_ned_euler(0.0, 0.0, psi)
+
+    def _forward(self) -> None:
+        try:
+            self.physics.forward()
+        except PhysicsError as e:
+            raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
+
+    def _world_accel(self) -> np.ndarray:
+        qacc = self.physics.named.data.qacc
+        if self.fidelity == "fluid":
+            return np.array(qacc[self._joints[0]][:3])
+        return np.array(qacc[self._joints[:3]])
+
+    def _base_wrench_body(self, nu: np.ndarray, omega: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Matched fidelity: SPEC §2 damping (on the velocity relative to the current)."""
+        if self.fidelity != "matched":
+            return np.zeros(3), np.zeros(3)
+        spec = self.spec
+        nu_r = nu - rot.T @ self._current_mj
+        lin = np.array(spec.lin_damping)
+        quad = np.array(spec.quad_damping)
+        vel = np.array([nu_r[0], nu_r[1], nu_r[2], omega[2]])
+        damping = -(lin + quad * np.abs(vel)) * vel
+        # Damping is written in FRD; the FLU versions of u, w... flip sign together with
+        # the force, so the same formula holds component-wise in FLU.
+        return damping[:3], np.array([0.0, 0.0, damping[3]])
+
+    def _apply(self, force_body: np.ndarray, torque_body: np.ndarray, rot: np.ndarray) -> None:
+        d = self._disturbance
+        f_world = rot @ force_body + frames.flip(d[:3])
+        t_world = rot @ torque_body + frames.flip([0.0, 0.0, d[3]])
+        self.physics.named.data.xfrc_applied[HULL_BODY] = np.concatenate([f_world, t_world])
+
+    def _substep(self) -> None:
+        self._place_hov(self.time)
+        self._forward()
+        named = self.physics.named.data
+        rot = named.xmat[HULL_BODY].reshape(3, 3).copy()
+        nu = np.array(named.sensordata["uuv/vel"])  # FLU
+        omega = np.array(named.sensordata["uuv/gyro"])  # FLU
+        base_f, base_t = self._base_wrench_body(nu, omega, rot)
+        if self._added is None:
+            self._apply(base_f, base_t, rot)
+        else:
+            for k in range(self.config.added_mass_iterations + 1):
+                f, t = self._added.wrench(nu, omega, self._nudot)
+                self._apply(base_f + f, base_t + t, rot)
+                if k < self.config.added_mass_iterations:
+                    self._forward()
+                    self._nudot = self._added.body_acceleration(rot, self._world_accel(), nu, omega)
+        try:
+            self.physics.step()
+        except PhysicsError as e:
+            raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
+        if self._added is not None:
+            # Warm start of the next step: this step's acceleration (mj_step2 used it).
+            self._nudot = self._added.body_acceleration(rot, self._world_accel(), nu, omega)
+        self._check_state()
+
+    def _check_state(self) -> None:
+        data = self.physics.data
+        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+            raise PlantError(f"non-finite state at t = {self.time:.4f} s")
+        s = self.state()
+        speed = float(np.linalg.norm(s.x[4:7]))
+        rate = float(np.linalg.norm(self.physics.named.data.sensordata["uuv/gyro"]))
+        dist = float(np.linalg.norm(s.x[:3]))
+        if speed > self.config.max_speed or rate > self.config.max_rate or dist > self.config.max_distance:
+            raise PlantError(
+                f"plant diverged at t = {self.time:.4f} s: speed {speed:.3g} m/s (limit "
+                f"{self.config.max_speed}), rate {rate:.3g} rad/s (limit {self.config.max_rate}), "
+                f"distance {dist:.3g} m (limit {self.config.max_distance})"
+            )
