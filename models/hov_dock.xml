@@ -12,8 +12,9 @@
   HOV's heading (SPEC §4), so O is where G sits when the UUV lies in the cradle:
   - the UUV rides on the HOV's back, above its hull (the SPEC §9 approach comes from
     above, behind and to starboard, so nothing of the HOV is in its way);
-  - two cradle rails run under the UUV hull at y = +-0.12 m, their tops 5 mm below the
-    hull surface there (hull semi-axes 0.8, 0.2, 0.35: surface at z = -0.28 m);
+  - two cradle rails (0.04 m wide) run under the UUV hull at y = +-0.12 m, their tops
+    at z = -0.308 m, 5 mm below the hull surface at their inner edges (hull semi-axes
+    0.8, 0.2, 0.35: surface at y = +-0.10 m is z = -0.303 m);
   - a probe-and-drogue funnel ahead of O receives the UUV's nose probe (tip 0.95 m
     ahead of G): 12 petals form a cone opening aft, mouth radius 0.26 m at x = 0.80 m,
     throat radius 0.035 m at x = 0.955 m; a stop plate closes the throat, its face at
@@ -46,8 +47,8 @@
       <geom name="hov_sail" type="box" size="0.8 0.3 0.5" pos="-2.8 0 -0.55"
             rgba="0.9 0.4 0.1 1"/>
 
-      <geom name="rail_port" class="cradle" size="0.5 0.02 0.2825" pos="0 0.12 -0.5675"/>
-      <geom name="rail_starboard" class="cradle" size="0.5 0.02 0.2825" pos="0 -0.12 -0.5675"/>
+      <geom name="rail_port" class="cradle" size="0.5 0.02 0.271" pos="0 0.12 -0.579"/>
+      <geom name="rail_starboard" class="cradle" size="0.5 0.02 0.271" pos="0 -0.12 -0.579"/>
       <geom name="stop_plate" class="cradle" size="0.01 0.06 0.06" pos="0.965 0 0"/>
       <geom name="funnel_post" class="cradle" size="0.02 0.02 0.42" pos="0.985 0 -0.48"/>
 

@@ -44,6 +44,11 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~40 us a call, this ~2 us)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class AddedMassRemainder:
     """Body-frame wrench of a diagonal, non-positive added-mass remainder dM.
 
@@ -71,11 +76,11 @@ class AddedMassRemainder:
     def body_acceleration(rot: np.ndarray, accel_world: np.ndarray,
                           nu: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """nudot = R^T a_world - omega x nu (derivative of body-frame velocity components)."""
-        return rot.T @ accel_world - np.cross(omega, nu)
+        return rot.T @ accel_world - cross(omega, nu)
 
     def wrench(self, nu: np.ndarray, omega: np.ndarray, nudot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(force, torque) in the body frame for body velocity nu, rate omega, accel nudot."""
         p = self.delta * nu  # remainder's momentum
-        force = -(self.delta * nudot + np.cross(omega, p))
-        torque = -np.cross(nu, p) - np.cross(omega, self.rot_armature * omega)
+        force = -(self.delta * nudot + cross(omega, p))
+        torque = -cross(nu, p) - cross(omega, self.rot_armature * omega)
         return force, torque

@@ -116,3 +116,66 @@ def fit_fluidcoef(
     ang = minimize(worst_yaw, x0=[1.0], method="Nelder-Mead",
                    options={"xatol": 1e-7, "fatol": 1e-10})
     return FluidCoef(blunt=blunt, slender=slender, angular=float(ang.x[0]))
+
+
+def axis_thrust(axis: str, force: float, layout=None) -> np.ndarray:
+    """Thruster forces giving a pure body force `force` along `axis` (SPEC §3 layout)."""
+    from .spec_model import ThrusterLayout
+
+    layout = layout or ThrusterLayout()
+    c, s, cb = math.cos(layout.chi), math.sin(layout.chi), math.cos(layout.beta)
+    if axis == "surge":
+        return np.array([1, 1, 1, 1, 0, 0]) * force / (4 * c)
+    if axis == "sway":
+        return np.array([-1, 1, 1, -1, 0, 0]) * force / (4 * s)
+    if axis == "heave":
+        return np.array([0, 0, 0, 0, 1, 1]) * force / (2 * cb)
+    raise ValueError(f"axis must be surge, sway or heave, got {axis!r}")
+
+
+def measure_steady_speeds(plant, settle_time: float = 8.0, average_time: float = 1.0,
+                          dt: float = 0.01) -> dict[tuple[str, float], float]:
+    """Simulated steady body speed for each (axis, force) of the calibration set.
+
+    Each run starts at rest, holds the thrust for `settle_time` and averages the body
+    velocity along the axis over the last `average_time`. The dock is put far away.
+    """
+    from .hov import HovMotion
+
+    far = HovMotion(pose0=(1e3, 1e3, 1e3, 0.0), body_velocity=(0.0, 0.0))
+    n_total = round(settle_time / dt)
+    n_avg = round(average_time / dt)
+    out = {}
+    for axis, i in AXES.items():
+        for f in CALIBRATION_FORCES:
+            plant.reset(np.zeros(8), far)
+            u = axis_thrust(axis, f)
+            speeds = []
+            for k in range(n_total):
+                s = plant.step(u, dt)
+                if k >= n_total - n_avg:
+                    speeds.append(s.x[4 + i])
+            out[(axis, f)] = float(np.mean(speeds))
+    return out
+
+
+def calibration_table() -> str:
+    """Text table: fitted fluidcoef for the model's hull, and simulated vs SPEC speeds."""
+    from .plant import Plant, PlantConfig
+
+    plant = Plant(PlantConfig())
+    hull = plant.physics.named.model.geom_size["uuv/hull"]
+    density = float(plant.physics.model.opt.density)
+    fit = fit_fluidcoef(tuple(hull), density)
+    used = plant.physics.named.model.geom_fluid["uuv/hull"][1:6]
+    lines = [
+        f"hull semi-axes {tuple(round(float(v), 4) for v in hull)} m, density {density:g} kg/m^3",
+        f"fit fluidcoef   {' '.join(f'{v:.4f}' for v in fit.as_tuple())}",
+        f"model fluidcoef {' '.join(f'{v:.4f}' for v in used)}",
+        "",
+        f"{'axis':6} {'F (N)':>6} {'MuJoCo (m/s)':>13} {'SPEC (m/s)':>11} {'error':>7}",
+    ]
+    for (axis, f), speed in measure_steady_speeds(plant).items():
+        ref = spec_speed(axis, f)
+        lines.append(f"{axis:6} {f:6.0f} {speed:13.4f} {ref:11.4f} {speed / ref - 1:+7.1%}")
+    return "\n".join(lines)

@@ -97,7 +97,7 @@ class Plant:
         self._current_mj = frames.flip(config.scene.current_ned)
         self._hov = HovMotion()
         self._disturbance = np.zeros(4)  # NED X, Y, Z (N) and N (N m)
-        self._nudot = np.zeros(3)
+        self._accel = np.zeros(6)
         self._added = self._setup_added_mass()
         self._hull_geoms, self._cradle_geoms = self._contact_geom_ids()
 
@@ -125,6 +125,21 @@ class Plant:
         jid = self.physics.model.name2id(self._joints[0], "joint")
         adr = self.physics.model.jnt_dofadr[jid]
         return np.arange(adr, adr + 6)
+
+    def thrust_wrench_matrix(self) -> np.ndarray:
+        """6 x 6: body-frame (FLU) force and torque about G per newton of each thruster."""
+        model = self.physics.model
+        w = np.zeros((6, len(THRUSTERS)))
+        for i, name in enumerate(THRUSTERS):
+            aid = model.name2id(name, "actuator")
+            site = model.actuator_trnid[aid, 0]
+            direction = model.site_quat[site]
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, direction)
+            force = rot.reshape(3, 3) @ model.actuator_gear[aid, :3]
+            w[:3, i] = force
+            w[3:, i] = np.cross(model.site_pos[site], force) + rot.reshape(3, 3) @ model.actuator_gear[aid, 3:]
+        return w
 
     def _contact_geom_ids(self) -> tuple[frozenset[int], frozenset[int]]:
         model = self.physics.model
@@ -164,10 +179,23 @@ class Plant:
             raise PlantError(str(e)) from e
         self._hov = hov
         self._disturbance = np.zeros(4)
-        self._nudot = np.zeros(3)
+        self._accel = np.zeros(6)
         self.physics.reset()
         self._set_uuv_state(x0, roll, pitch)
         self._place_hov(0.0)
+        self._forward()
+        return self.state()
+
+    def set_state(self, x, t: float, roll: float = 0.0, pitch: float = 0.0) -> PlantState:
+        """Place the UUV at state `x` and the dock at its pose for time `t` (for replay and
+        rendering; the run's dynamics history, e.g. the added-mass warm start, is cleared)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (8,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
+            raise PlantError(f"state must be 8 finite numbers and t finite, got {x}, {t}")
+        self._accel = np.zeros(6)
+        self._set_uuv_state(x, roll, pitch)
+        self.physics.data.time = t
+        self._place_hov(t)
         self._forward()
         return self.state()
 
@@ -265,12 +293,6 @@ class Plant:
         except PhysicsError as e:
             raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
 
-    def _world_accel(self) -> np.ndarray:
-        qacc = self.physics.named.data.qacc
-        if self.fidelity == "fluid":
-            return np.array(qacc[self._joints[0]][:3])
-        return np.array(qacc[self._joints[:3]])
-
     def _base_wrench_body(self, nu: np.ndarray, omega: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Matched fidelity: SPEC §2 damping (on the velocity relative to the current)."""
         if self.fidelity != "matched":
@@ -286,6 +308,7 @@ class Plant:
         return damping[:3], np.array([0.0, 0.0, damping[3]])
 
     def _apply(self, force_body: np.ndarray, torque_body: np.ndarray, rot: np.ndarray) -> None:
+        """Body-frame (FLU) wrench at G plus the NED disturbance, into xfrc_applied."""
         d = self._disturbance
         f_world = rot @ force_body + frames.flip(d[:3])
         t_world = rot @ torque_body + frames.flip([0.0, 0.0, d[3]])
@@ -298,24 +321,42 @@ class Plant:
         rot = named.xmat[HULL_BODY].reshape(3, 3).copy()
         nu = np.array(named.sensordata["uuv/vel"])  # FLU
         omega = np.array(named.sensordata["uuv/gyro"])  # FLU
-        base_f, base_t = self._base_wrench_body(nu, omega, rot)
-        if self._added is None:
-            self._apply(base_f, base_t, rot)
+        if self.fidelity == "fluid" and self._added is None:
+            self._apply(np.zeros(3), np.zeros(3), rot)
         else:
-            for k in range(self.config.added_mass_iterations + 1):
-                f, t = self._added.wrench(nu, omega, self._nudot)
-                self._apply(base_f + f, base_t + t, rot)
-                if k < self.config.added_mass_iterations:
+            half_h = 0.5 * self.physics.model.opt.timestep
+            iterations = self.config.added_mass_iterations
+            for k in range(iterations + 1):
+                # Velocity-dependent forces at the step's estimated midpoint velocity.
+                nu_m = nu + half_h * self._accel[:3]
+                omega_m = omega + half_h * self._accel[3:]
+                f, t = self._base_wrench_body(nu_m, omega_m, rot)
+                if self._added is not None:
+                    fa, ta = self._added.wrench(nu_m, omega_m, self._accel[:3])
+                    f, t = f + fa, t + ta
+                self._apply(f, t, rot)
+                if k < iterations:
                     self._forward()
-                    self._nudot = self._added.body_acceleration(rot, self._world_accel(), nu, omega)
+                    self._accel = self._body_accel(rot, nu, omega)
         try:
             self.physics.step()
         except PhysicsError as e:
             raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
-        if self._added is not None:
-            # Warm start of the next step: this step's acceleration (mj_step2 used it).
-            self._nudot = self._added.body_acceleration(rot, self._world_accel(), nu, omega)
+        # Warm start of the next step: this step's acceleration (mj_step2 computed it).
+        self._accel = self._body_accel(rot, nu, omega)
         self._check_state()
+
+    def _body_accel(self, rot: np.ndarray, nu: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """[nudot, omegadot] in the body frame (FLU) from MuJoCo's qacc."""
+        qacc = self.physics.named.data.qacc
+        if self.fidelity == "fluid":
+            q = np.array(qacc[self._joints[0]])  # world linear, body angular
+            a_world, omegadot = q[:3], q[3:]
+        else:
+            q = np.array(qacc[self._joints])
+            a_world, omegadot = q[:3], np.array([0.0, 0.0, q[3]])
+        nudot = AddedMassRemainder.body_acceleration(rot, a_world, nu, omega)
+        return np.concatenate([nudot, omegadot])
 
     def _check_state(self) -> None:
         data = self.physics.data

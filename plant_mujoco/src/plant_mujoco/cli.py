@@ -1,0 +1,147 @@
+"""Command line: ``plant_mujoco open-loop | render | calibrate`` (also ``python -m plant_mujoco``).
+
+The closed-loop ``dock`` command (fmpy master for the controller FMU) comes with the
+FMU; it is not registered until it works.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .hov import HovMotion
+from .open_loop import run_open_loop, text_progress
+from .plant import Plant, PlantConfig, PlantError
+from .scene import FIDELITIES, SceneConfig
+from .trajectory import CsvFormatError, read_thrust_csv, read_trajectory_csv, write_trajectory_csv
+
+
+def vector(n: int, bound: float, unit: str):
+    """argparse type: n comma-separated finite numbers, each |value| <= bound."""
+
+    def parse(text: str) -> tuple[float, ...]:
+        parts = text.split(",")
+        try:
+            values = tuple(float(p) for p in parts)
+        except ValueError:
+            values = ()
+        if len(values) != n or not all(math.isfinite(v) and abs(v) <= bound for v in values):
+            raise argparse.ArgumentTypeError(
+                f"needs {n} comma-separated finite numbers with |value| <= {bound:g} {unit}, got {text!r}"
+            )
+        return values
+
+    return parse
+
+
+def bounded(lo: float, hi: float, unit: str, kind=float):
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            v = None
+        if v is None or not math.isfinite(v) or not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"needs a number in [{lo:g}, {hi:g}] {unit}, got {text!r}")
+        return v
+
+    return parse
+
+
+def existing_file(text: str) -> Path:
+    p = Path(text)
+    if not p.is_file():
+        raise argparse.ArgumentTypeError(f"no such file: {text}")
+    return p
+
+
+def _add_plant_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fidelity", choices=FIDELITIES, default="fluid",
+                   help="fluid: MuJoCo fluid model, 6 DOF (default); matched: SPEC §2 4-DOF model")
+    p.add_argument("--current", type=vector(3, 3.0, "m/s"), default=(0.0, 0.0, 0.0),
+                   help="sea current, NED m/s, e.g. 0.2,0.1,0 (|c| <= 3)")
+    p.add_argument("--timestep", type=bounded(1e-4, 0.01, "s"), default=0.002,
+                   help="MuJoCo time step, s (default 0.002)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="plant_mujoco", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    ol = sub.add_parser("open-loop", help="replay a thrust CSV (t,u1..u6) through the plant")
+    ol.add_argument("--thrust", type=existing_file, required=True, help="CSV with header t,u1,...,u6 (N)")
+    ol.add_argument("--out", type=Path, required=True, help="trajectory CSV to write")
+    _add_plant_options(ol)
+    ol.add_argument("--state0", type=vector(8, 1e4, "(SI units)"), default=(0.0,) * 8,
+                    help="initial state x,y,z,psi,u,v,w,r (NED/FRD, default 0)")
+    ol.add_argument("--hov-pose", type=vector(4, 1e4, "m or rad"), default=HovMotion().pose0,
+                    help="dock O pose at t = 0: x,y,z,psi (default 8,4,3,pi/3)")
+    ol.add_argument("--hov-velocity", type=vector(2, 5.0, "m/s"), default=HovMotion().body_velocity,
+                    help="dock body velocity u,v (default 0.5,0)")
+    ol.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    rd = sub.add_parser("render", help="PNGs of a trajectory's start, middle and capture")
+    rd.add_argument("--trajectory", type=existing_file, required=True, help="trajectory CSV")
+    rd.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
+    rd.add_argument("--fidelity", choices=FIDELITIES, default="fluid")
+    rd.add_argument("--camera", default="hov/dock_cam", help="camera name (hov/dock_cam, hov/close_cam)")
+    rd.add_argument("--width", type=bounded(16, 1280, "px", int), default=640)
+    rd.add_argument("--height", type=bounded(16, 960, "px", int), default=480)
+
+    sub.add_parser("calibrate", help="fluid calibration: fitted fluidcoef and steady speeds")
+    return parser
+
+
+def _open_loop(args: argparse.Namespace) -> int:
+    t, thrust = read_thrust_csv(args.thrust)
+    scene = SceneConfig(fidelity=args.fidelity, timestep=args.timestep, current_ned=args.current)
+    plant = Plant(PlantConfig(scene=scene))
+    hov = HovMotion(pose0=args.hov_pose, body_velocity=args.hov_velocity)
+    rows = run_open_loop(plant, thrust, float(t[1] - t[0]), np.array(args.state0), hov,
+                         progress=None if args.quiet else text_progress)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_trajectory_csv(args.out, rows)
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from .render import render_frames
+
+    traj = read_trajectory_csv(args.trajectory)
+    n = len(traj["t"])
+    docked = np.flatnonzero(traj["docked"] > 0.5)
+    picks = {"start": 0, "middle": n // 2, "capture": int(docked[0]) if docked.size else n - 1}
+    state_cols = ("x", "y", "z", "psi", "u", "v", "w", "r")
+    samples = {
+        label: (traj["t"][i], np.array([traj[c][i] for c in state_cols]), traj["roll"][i], traj["pitch"][i])
+        for label, i in picks.items()
+    }
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity=args.fidelity)))
+    plant.reset()
+    for path in render_frames(plant, samples, args.out, camera=args.camera, size=(args.width, args.height)):
+        print(path)
+    return 0
+
+
+def _calibrate(_args: argparse.Namespace) -> int:
+    from .calibration import calibration_table
+
+    print(calibration_table())
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handlers = {"open-loop": _open_loop, "render": _render, "calibrate": _calibrate}
+    try:
+        return handlers[args.command](args)
+    except (PlantError, CsvFormatError, ValueError) as e:
+        print(f"plant_mujoco {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
