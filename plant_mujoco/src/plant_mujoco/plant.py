@@ -7,15 +7,22 @@ frames goes through frames.py.
 Per MuJoCo step (``PlantConfig.scene.timestep``; ``step(thrust, dt)`` runs
 dt / timestep of them with the thrust held):
 
-1. the HOV mocap body is put at its pose for the step's start time;
-2. applied forces are computed from the state (``xfrc_applied`` on the hull):
+1. applied forces are computed from the state (``xfrc_applied`` on the hull):
    matched: SPEC §2 body-frame damping on the velocity relative to the current
    and the Coriolis terms MuJoCo's inertia does not produce; both fidelities: the
    added-mass remainder (added_mass.py, fixed-point iteration warm started from
    the previous step) and the optional NED disturbance (SPEC §9 Case II);
-3. dm_control's ``Physics.step`` advances; it raises ``PhysicsError`` on any MuJoCo
-   warning (check_invalid_state), which the plant re-raises as ``PlantError`` with
-   the time, as it does for non-finite or diverging states.
+2. dm_control's ``Physics.step`` advances, then the HOV mocap body is put at its
+   pose for the new time and the data brought up to date (so contacts, sensors
+   and the dock status always describe one instant). dm_control raises
+   ``PhysicsError`` on any MuJoCo warning (check_invalid_state); the plant re-raises
+   it as ``PlantError`` with the time, as it does for non-finite or diverging states.
+
+Velocity-dependent applied forces are evaluated at the step's midpoint velocity
+``nu + h/2 nudot`` (nudot from the same fixed-point iteration). MuJoCo's
+semi-implicit Euler is a leapfrog whose velocities live at half steps, so this is
+where they belong; it is still first order overall (tests: 5x smaller steps give
+5x smaller differences from the SPEC model).
 
 There is no randomness in the plant (no noise model), so two runs from the same
 reset give identical arrays.
@@ -315,8 +322,8 @@ class Plant:
         self.physics.named.data.xfrc_applied[HULL_BODY] = np.concatenate([f_world, t_world])
 
     def _substep(self) -> None:
-        self._place_hov(self.time)
-        self._forward()
+        # Invariant: on entry (and on return) mjData is up to date at self.time with
+        # the dock at its pose for that time.
         named = self.physics.named.data
         rot = named.xmat[HULL_BODY].reshape(3, 3).copy()
         nu = np.array(named.sensordata["uuv/vel"])  # FLU
@@ -344,6 +351,8 @@ class Plant:
             raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
         # Warm start of the next step: this step's acceleration (mj_step2 computed it).
         self._accel = self._body_accel(rot, nu, omega)
+        self._place_hov(self.time)
+        self._forward()
         self._check_state()
 
     def _body_accel(self, rot: np.ndarray, nu: np.ndarray, omega: np.ndarray) -> np.ndarray:

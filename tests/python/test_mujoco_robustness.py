@@ -1,0 +1,69 @@
+"""Determinism, and bad inputs or bad physics stop the run with a clear error."""
+
+import numpy as np
+import pytest
+
+from plant_mujoco import Plant, PlantConfig, PlantError, SceneConfig
+
+
+def _run(fidelity, seconds=2.0, seed=3):
+    rng = np.random.default_rng(seed)
+    thrust = rng.uniform(-300, 300, size=(round(seconds / 0.01), 6))
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity=fidelity, current_ned=(0.2, 0.1, 0.0))))
+    plant.reset()
+    out = [np.concatenate([[s.t], s.x, [s.roll, s.pitch]]) for s in (plant.step(u, 0.01) for u in thrust)]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("fidelity", ["fluid", "matched"])
+def test_two_runs_are_identical(fidelity):
+    a, b = _run(fidelity), _run(fidelity)
+    assert np.array_equal(a, b)
+    assert np.all(np.isfinite(a))
+
+
+@pytest.fixture()
+def plant():
+    p = Plant(PlantConfig())
+    p.reset()
+    return p
+
+
+def test_nan_thrust_raises_a_clear_error(plant):
+    with pytest.raises(PlantError, match=r"thrust\[3\] is nan"):
+        plant.step([0, 0, np.nan, 0, 0, 0], 0.01)
+
+
+def test_wrong_thrust_length_raises(plant):
+    with pytest.raises(PlantError, match="6 entries"):
+        plant.step([0, 0, 0], 0.01)
+
+
+def test_dt_must_be_a_multiple_of_the_timestep(plant):
+    with pytest.raises(PlantError, match="integer multiple"):
+        plant.step(np.zeros(6), 0.003)
+
+
+def test_divergence_stops_the_run(plant):
+    plant.set_disturbance(force_ned=(1e6, 0, 0))
+    with pytest.raises(PlantError, match="diverged"):
+        for _ in range(100):
+            plant.step(np.zeros(6), 0.01)
+
+
+def test_mujoco_warning_becomes_plant_error(plant):
+    # A state MuJoCo cannot integrate (|qvel| beyond its 1e10 limit) trips
+    # dm_control's check_invalid_state, reported with the time.
+    plant.set_state(np.array([0, 0, 0, 0, 1e11, 0, 0, 0]), 0.0)
+    with pytest.raises(PlantError, match="invalid state|non-finite|diverged"):
+        plant.step(np.zeros(6), 0.01)
+
+
+@pytest.mark.parametrize("bad, field", [
+    (dict(fidelity="cfd"), "fidelity"),
+    (dict(current_ned=(0, 0, 4.0)), "current_ned"),
+    (dict(timestep=0.5), "timestep"),
+])
+def test_bad_scene_config_names_the_field(bad, field):
+    with pytest.raises(ValueError, match=field):
+        Plant(PlantConfig(scene=SceneConfig(**bad)))
