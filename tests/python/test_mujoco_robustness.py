@@ -55,7 +55,7 @@ def test_mujoco_warning_becomes_plant_error(plant):
     # A state MuJoCo cannot integrate (|qvel| beyond its 1e10 limit) trips
     # dm_control's check_invalid_state, reported with the time.
     plant.set_state(np.array([0, 0, 0, 0, 1e11, 0, 0, 0]), 0.0)
-    with pytest.raises(PlantError, match="invalid state|non-finite|diverged"):
+    with pytest.raises(PlantError, match="invalid state.*BADQACC"):
         plant.step(np.zeros(6), 0.01)
 
 
