@@ -63,7 +63,7 @@ def coarse(thrust, reference):
 
 
 def test_matched_plant_tracks_spec_model(coarse):
-    # 0.15 m / 3 deg over 20 s (the brief's bounds). Observed about 0.02 m, 0.6 deg.
+    # 0.15 m / 3 deg over 20 s (the brief's bounds). Observed 0.008 m, 0.45 deg.
     # A 10 % error in M11 alone moves the oracle by 0.39 m and 17 deg; a wrong Munk
     # sign by metres: both fail.
     pos, psi = coarse

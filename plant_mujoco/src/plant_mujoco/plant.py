@@ -60,7 +60,7 @@ class PlantConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     #: Fixed-point iterations per MuJoCo step for the added-mass remainder (>= 0;
     #: 0 uses the previous step's acceleration alone).
-    added_mass_iterations: int = 2
+    added_mass_iterations: int = 4
     #: Divergence limits: the run stops when a speed or rate exceeds these.
     max_speed: float = 20.0  # m/s
     max_rate: float = 20.0  # rad/s

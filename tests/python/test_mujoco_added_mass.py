@@ -1,0 +1,44 @@
+"""Added mass: the plant's initial acceleration is F / M with SPEC §2's M, per axis."""
+
+import numpy as np
+import pytest
+
+from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
+from plant_mujoco.added_mass import AddedMassRemainder
+from plant_mujoco.calibration import axis_thrust
+
+FAR = HovMotion(pose0=(1e3, 1e3, 1e3, 0.0), body_velocity=(0.0, 0.0))
+M = {"surge": 283.6, "sway": 593.2, "heave": 499.0}
+INDEX = {"surge": 4, "sway": 5, "heave": 6}
+
+
+@pytest.mark.parametrize("fidelity", ["fluid", "matched"])
+@pytest.mark.parametrize("axis", list(M))
+def test_initial_acceleration_uses_spec_mass(fidelity, axis):
+    # 100 N from rest for 0.02 s: du = F / M * t within 1 % (drag at 7 mm/s is < 0.1 %
+    # of the thrust; after a thrust step the fixed point (4 iterations, factor 0.52)
+    # lags by ~0.4 %; with 2 iterations it is 1.7 % and fails). Surge with only the
+    # isotropic armature would be 593.2 kg (off by 52 %), without any added mass 116 kg.
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity=fidelity)))
+    plant.reset(np.zeros(8), FAR)
+    for _ in range(2):
+        s = plant.step(axis_thrust(axis, 100.0), 0.01)
+    assert s.x[INDEX[axis]] == pytest.approx(100.0 / M[axis] * 0.02, rel=0.01)
+
+
+@pytest.mark.parametrize("fidelity", ["fluid", "matched"])
+def test_initial_yaw_acceleration_uses_spec_inertia(fidelity):
+    # Iz - Nrdot = 29.0 kg m^2; 1 % as above (yaw damping at 0.01 rad/s is negligible).
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity=fidelity)))
+    plant.reset(np.zeros(8), FAR)
+    n = 10.0  # N m from [-1, 1, -1, 1] * f: N = 4 Z f
+    f = n / (4 * 0.42426407)
+    for _ in range(2):
+        s = plant.step(np.array([-f, f, -f, f, 0, 0]), 0.01)
+    assert s.x[7] == pytest.approx(n / 29.0 * 0.02, rel=0.01)
+
+
+def test_remainder_split_is_a_contraction():
+    assert AddedMassRemainder(np.array([-309.6, 0, 0]), 593.2).contraction == pytest.approx(0.522, abs=1e-3)
+    with pytest.raises(ValueError, match="non-positive"):
+        AddedMassRemainder(np.array([309.6, 0, 0]), 283.6)
