@@ -12,6 +12,9 @@ FMU_FIXTURES := panic_fixture
 
 .PHONY: all build demo test lint rust-test fmu clean
 
+# The MuJoCo plant's virtual environment and pytest suite (py-venv, py-test).
+include plant_mujoco/plant.mk
+
 all: build
 
 build:
@@ -49,8 +52,8 @@ fmu:
 rust-test: fmu
 	$(CARGO) test --workspace --release
 
-test: lint rust-test
+test: lint rust-test py-test
 
 clean:
 	$(CARGO) clean
-	rm -rf results
+	rm -rf results $(VENV)
