@@ -15,7 +15,7 @@ use controller::metrics::Metrics;
 use controller::model::STATE_NAMES;
 use controller::paper;
 use controller::planner::DockingPlan;
-use controller::scenario::{Run, Scenario};
+use controller::scenario::{parallel_map, Run, Scenario};
 use controller::trigger::TriggerWeight;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -169,33 +169,13 @@ fn cmd_plan(args: &Args) -> Result<(), String> {
     Ok(())
 }
 
-/// Run labelled (kind, exact) pairs on two threads; results keep the input order.
+/// Run (kind, exact) jobs of one scenario in parallel.
 fn run_all(s: &Scenario, jobs: &[(ControllerKind, bool)]) -> Result<Vec<Run>, String> {
-    let threads = std::thread::available_parallelism()
-        .map_or(2, |n| n.get())
-        .max(1);
-    let mut results: Vec<Option<Result<Run, String>>> = (0..jobs.len()).map(|_| None).collect();
-    for chunk in (0..jobs.len()).collect::<Vec<_>>().chunks(threads) {
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = chunk
-                .iter()
-                .map(|&i| {
-                    let (kind, exact) = jobs[i];
-                    (
-                        i,
-                        scope.spawn(move || s.run(kind, exact).map_err(|e| e.to_string())),
-                    )
-                })
-                .collect();
-            for (i, h) in handles {
-                results[i] = Some(h.join().unwrap_or_else(|_| Err("a run panicked".into())));
-            }
-        });
-    }
-    results
-        .into_iter()
-        .map(|r| r.expect("every job ran"))
-        .collect()
+    parallel_map(jobs, |&(kind, exact)| {
+        s.run(kind, exact).map_err(|e| e.to_string())
+    })
+    .into_iter()
+    .collect()
 }
 
 fn cmd_dock(args: &Args) -> Result<(), String> {
@@ -407,25 +387,9 @@ fn cmd_sweep(args: &Args) -> Result<(), String> {
 
 /// Run one controller on several scenarios in parallel.
 fn run_scenarios(scenarios: &[Scenario], kind: ControllerKind) -> Result<Vec<Run>, String> {
-    let threads = std::thread::available_parallelism()
-        .map_or(2, |n| n.get())
-        .max(1);
-    let mut out = Vec::with_capacity(scenarios.len());
-    for chunk in scenarios.chunks(threads) {
-        let part: Vec<Result<Run, String>> = std::thread::scope(|scope| {
-            let hs: Vec<_> = chunk
-                .iter()
-                .map(|s| scope.spawn(move || s.run(kind, false).map_err(|e| e.to_string())))
-                .collect();
-            hs.into_iter()
-                .map(|h| h.join().unwrap_or_else(|_| Err("a run panicked".into())))
-                .collect()
-        });
-        for r in part {
-            out.push(r?);
-        }
-    }
-    Ok(out)
+    parallel_map(scenarios, |s| s.run(kind, false).map_err(|e| e.to_string()))
+        .into_iter()
+        .collect()
 }
 
 /// The design choices SPEC §6, §7, §9 ask to report: quantizer frame, input-rate

@@ -180,32 +180,39 @@ impl StageQp {
             .expect("QP settings are validated by NmpcSettings::validate")
     }
 
+    /// Set the solver up on a linearisation. Clarabel computes its equilibration
+    /// here, once; the caller passes a canonical linearisation (not the first
+    /// closed-loop one) so the scaling, and with it every later result, depends
+    /// only on the settings and the model: two instances, or one restored from a
+    /// snapshot, compute bit-identical plans.
+    pub fn setup(&mut self, lin: &Linearization) -> Result<(), String> {
+        self.fill(lin);
+        let solver = DefaultSolver::new(
+            &self.p_mat,
+            &self.q,
+            &self.a_mat,
+            &self.rhs,
+            &self.cones,
+            self.clarabel_settings(),
+        )
+        .map_err(|e| format!("QP setup failed: {e}"))?;
+        self.solver = Some(solver);
+        Ok(())
+    }
+
     /// Overwrite the problem data from a linearisation and solve. On return the
     /// step is in `solution()`.
     pub fn solve(&mut self, lin: &Linearization) -> QpOutcome {
         self.fill(lin);
-        if let Some(solver) = self.solver.as_mut() {
-            let updated = solver
-                .update_A(&self.a_mat.nzval)
-                .and_then(|_| solver.update_b(&self.rhs))
-                .and_then(|_| solver.update_q(&self.q));
-            if updated.is_err() {
-                return QpOutcome::failed();
-            }
-        } else {
-            // First solve: set up with real data so Clarabel's equilibration
-            // is computed on representative numbers.
-            match DefaultSolver::new(
-                &self.p_mat,
-                &self.q,
-                &self.a_mat,
-                &self.rhs,
-                &self.cones,
-                self.clarabel_settings(),
-            ) {
-                Ok(s) => self.solver = Some(s),
-                Err(_) => return QpOutcome::failed(),
-            }
+        let Some(solver) = self.solver.as_mut() else {
+            return QpOutcome::failed();
+        };
+        let updated = solver
+            .update_A(&self.a_mat.nzval)
+            .and_then(|_| solver.update_b(&self.rhs))
+            .and_then(|_| solver.update_q(&self.q));
+        if updated.is_err() {
+            return QpOutcome::failed();
         }
         let solver = self.solver.as_mut().expect("set up above");
         solver.solve();

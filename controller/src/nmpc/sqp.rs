@@ -75,7 +75,7 @@ impl Nmpc {
     pub fn new(settings: NmpcSettings, model: Uuv) -> Result<Self, ConfigError> {
         settings.validate()?;
         let n = settings.horizon;
-        Ok(Self {
+        let mut nmpc = Self {
             qp: StageQp::new(&settings),
             refs: vec![State::zeros(); n + 1],
             xs: vec![State::zeros(); n + 1],
@@ -91,7 +91,39 @@ impl Nmpc {
             has_plan: false,
             settings,
             model,
-        })
+        };
+        nmpc.setup_canonical()?;
+        Ok(nmpc)
+    }
+
+    /// Set the QP up on a fixed, representative linearisation: cruising at 1 m/s
+    /// with some sway, heave and turn, 1 cm / 1 cm/s behind the reference.
+    fn setup_canonical(&mut self) -> Result<(), ConfigError> {
+        let x = State::from_column_slice(&[0.0, 0.0, 0.0, 0.3, 1.0, 0.2, 0.2, 0.1]);
+        let e = State::from_element(0.01);
+        let zero = Thrust::zeros();
+        let u_max = self.model.thrusters().u_max();
+        self.xs.iter_mut().for_each(|v| *v = x);
+        self.errors.iter_mut().for_each(|v| *v = e);
+        self.defects.iter_mut().for_each(|v| *v = State::zeros());
+        let (_, a, b) =
+            self.model
+                .rk4_with_jacobians(&x, &zero, &Wrench::zeros(), self.settings.dt);
+        self.a.iter_mut().for_each(|m| *m = a);
+        self.b.iter_mut().for_each(|m| *m = b);
+        self.qp
+            .setup(&Linearization {
+                x0: &x,
+                xs: &self.xs,
+                us: &self.us,
+                errors: &self.errors,
+                a: &self.a,
+                b: &self.b,
+                defects: &self.defects,
+                u_prev: &zero,
+                u_max,
+            })
+            .map_err(|e| ConfigError::new("horizon", e))
     }
 
     pub fn settings(&self) -> &NmpcSettings {
