@@ -17,6 +17,9 @@ use crate::trigger::{EventTrigger, TriggerCause, TriggerSettings};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+mod snapshot;
+pub use snapshot::ControllerSnapshot;
+
 /// Which control law runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -123,7 +126,7 @@ impl TickOutput {
 }
 
 /// Counters since construction.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ControllerStats {
     /// NMPC solves started (successful or not).
     pub solves: u64,

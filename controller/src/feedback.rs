@@ -92,8 +92,9 @@ impl FeedbackSettings {
     }
 }
 
-/// The sampled, possibly quantized, state the controller works on.
-#[derive(Debug, Clone, PartialEq)]
+/// The sampled, possibly quantized, state the controller works on (serde: its
+/// full memory, for `docking::ControllerSnapshot`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Feedback {
     settings: FeedbackSettings,
     quantizer: Quantizer,

@@ -94,7 +94,7 @@ impl QuantizerSettings {
 
 /// A quantized value: level index, sign and half-level bit. This is what a
 /// transmission carries, rather than a float.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Level {
     /// Level index i >= 1 of `X_i`; 0 means the value 0.
     pub index: u32,
@@ -135,7 +135,7 @@ fn pow_exact(g: f64, mut n: u32) -> f64 {
 }
 
 /// The level ladder of one channel: canonical edges, maps and cells.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ladder {
     xmin: f64,
     delta: f64,
@@ -292,7 +292,7 @@ impl Ladder {
 }
 
 /// Memory of one channel: the current output and the previous valid sample.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Channel {
     ladder: Ladder,
     out: Level,
@@ -343,7 +343,7 @@ impl Channel {
 }
 
 /// Counters of the quantizer since the last reset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct QuantizerStats {
     /// Sampling instants seen by [`Quantizer::quantize`].
     pub samples: u64,
@@ -361,7 +361,7 @@ pub struct QuantizerStats {
 
 /// What happened at the latest sampling instant, as channel bit masks
 /// (bit k = state channel k).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct SampleReport {
     /// Channels transmitted at this instant.
     pub transmitted: u8,
@@ -372,7 +372,8 @@ pub struct SampleReport {
 }
 
 /// The eight-channel state quantizer. All memory is allocated at construction.
-#[derive(Debug, Clone, PartialEq)]
+/// Serde gives its full memory (FMU state snapshots, `docking::ControllerSnapshot`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Quantizer {
     settings: QuantizerSettings,
     channels: [Channel; CHANNELS],

@@ -6,4 +6,4 @@ mod settings;
 mod sqp;
 
 pub use settings::{NmpcSettings, MAX_HORIZON};
-pub use sqp::{Nmpc, SolveFailure, SolveInfo};
+pub use sqp::{Nmpc, PlanBuffers, SolveFailure, SolveInfo};

@@ -12,6 +12,7 @@ use crate::frames::state_difference;
 use crate::model::{InputJacobian, State, StateJacobian, Uuv};
 use crate::thrusters::{Thrust, Wrench};
 use clarabel::solver::SolverStatus;
+use serde::{Deserialize, Serialize};
 
 /// Why a solve did not produce a plan (the caller falls back, SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +51,20 @@ pub struct SolveInfo {
     pub terminal_slack: f64,
     /// Velocity-box slack.
     pub box_slack: f64,
+}
+
+/// The part of an [`Nmpc`] that carries over from one solve to the next: the last
+/// plan (warm start, trigger prediction, open-loop thrust). Everything else is
+/// rebuilt by each solve, and the QP is set up on a canonical linearisation at
+/// construction, so a fresh `Nmpc` with these buffers imported computes
+/// bit-identical results (FMU state snapshots).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanBuffers {
+    /// `Xhat*(t_k + j dt | t_k)`, j = 0..=N.
+    pub xs: Vec<State>,
+    /// `U*(j | t_k)`, j = 0..N-1.
+    pub us: Vec<Thrust>,
+    pub has_plan: bool,
 }
 
 /// Nonlinear MPC over the nominal model.
@@ -156,6 +171,43 @@ impl Nmpc {
 
     pub fn has_plan(&self) -> bool {
         self.has_plan
+    }
+
+    /// A copy of the plan buffers (see [`PlanBuffers`]).
+    pub fn export_plan(&self) -> PlanBuffers {
+        PlanBuffers {
+            xs: self.plan_xs.clone(),
+            us: self.plan_us.clone(),
+            has_plan: self.has_plan,
+        }
+    }
+
+    /// Restore plan buffers from [`Nmpc::export_plan`] of an instance with the same
+    /// settings; rejects buffers of another horizon or with non-finite entries.
+    pub fn import_plan(&mut self, plan: &PlanBuffers) -> Result<(), ConfigError> {
+        let n = self.settings.horizon;
+        if plan.xs.len() != n + 1 || plan.us.len() != n {
+            return Err(ConfigError::new(
+                "horizon",
+                format!(
+                    "plan buffers hold {} states and {} inputs, this NMPC needs {} and {n}",
+                    plan.xs.len(),
+                    plan.us.len(),
+                    n + 1
+                ),
+            ));
+        }
+        let finite = plan.xs.iter().flatten().chain(plan.us.iter().flatten());
+        if !finite.into_iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::new(
+                "plan",
+                "non-finite entry in the plan buffers",
+            ));
+        }
+        self.plan_xs.copy_from_slice(&plan.xs);
+        self.plan_us.copy_from_slice(&plan.us);
+        self.has_plan = plan.has_plan;
+        Ok(())
     }
 
     /// Forget the previous plan (the next solve starts cold).
