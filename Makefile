@@ -5,8 +5,8 @@ CARGO ?= cargo
 RELEASE_BIN := target/release/etqmpc
 
 # FMUs packed by `make fmu` into target/fmu/<id>.fmu; each is a cdylib crate built
-# with fmi2::export_fmi2!. Adding the controller FMU: append `etqmpc` here.
-FMUS := uuv_plant
+# with fmi2::export_fmi2! (fmu/uuv_plant, fmu/etqmpc).
+FMUS := uuv_plant etqmpc
 # Built beside them for the importer tests only (not packed).
 FMU_FIXTURES := panic_fixture
 

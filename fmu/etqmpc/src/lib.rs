@@ -1,0 +1,653 @@
+//! `etqmpc.fmu`: the docking controller (SPEC §8: `etqmpc`, `mpc` or `bsc`) as an
+//! FMI 2.0 Co-Simulation FMU (SPEC §10). A thin adapter over
+//! [`controller::docking::DockingController`]; the FMI machinery is `fmi2`'s.
+//!
+//! - Inputs `uuv.*` (the measured UUV state) and `hov.*` (pose and body velocity of
+//!   the dock origin O). Headings may be wrapped or not: a heading outside
+//!   (-pi, pi] is wrapped before the controller sees it, one inside is passed on
+//!   untouched, so both give the same commands.
+//! - `fmi2ExitInitializationMode` validates the parameters (an error names the FMU
+//!   parameter) and plans the docking reference from the inputs set before it.
+//! - `fmi2DoStep(t, h)`: `h` must be `k Ts` (k >= 1, to 1e-9 relative), else
+//!   fmi2Error with the reason logged. The inputs sampled at `t` are held over the
+//!   k internal ticks at `t + j Ts`; the outputs are the command for [t, t+h): for
+//!   h = Ts the tick's command, for k > 1 the mean of the k tick commands (the
+//!   constant thrust with the same impulse over the step). `ref.*` is the
+//!   reference at `t`, `triggered` whether any tick of the step started a solve.
+//!   Tick times are `tick * Ts` from the start, counted internally, so a master's
+//!   accumulated `t` does not perturb the reference.
+//! - A sample with a non-finite input is lost: the last quantized state is held,
+//!   a warning is logged (fmi2Warning), outputs stay finite; `rejectedSamples`
+//!   counts such samples.
+//! - FMU state: parameters, inputs, outputs and a [`ControllerSnapshot`]; on
+//!   restore the controller is rebuilt from the stored parameters and initial
+//!   inputs (planning is deterministic) unless the instance already holds that
+//!   one, and the snapshot is restored into it: the run continues bit for bit.
+
+use controller::docking::{
+    ControllerKind, ControllerSettings, ControllerSnapshot, DockingController,
+};
+use controller::feedback::{DockState, QuantFrame};
+use controller::frames::wrap_angle;
+use controller::{DockMotion, Error, State, Thrust, Thrusters};
+use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
+const STATE_UNITS: [&str; 8] = ["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"];
+const HOV_NAMES: [&str; 6] = ["x", "y", "z", "psi", "u", "v"];
+const HOV_UNITS: [&str; 6] = ["m", "m", "m", "rad", "m/s", "m/s"];
+const HOV_MEANING: [&str; 6] = [
+    "north position of the dock origin O (NED)",
+    "east position of O (NED)",
+    "depth of O (NED, down)",
+    "heading of the HOV",
+    "surge velocity of the HOV (body)",
+    "sway velocity of the HOV (body)",
+];
+const TAU_NAMES: [&str; 4] = ["X", "Y", "Z", "N"];
+const TAU_UNITS: [&str; 4] = ["N", "N", "N", "N.m"];
+
+/// The FMU parameters (SPEC §10), mapped onto [`ControllerSettings`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Params {
+    controller: i32,
+    ts: f64,
+    n: i32,
+    sigma: f64,
+    td: f64,
+    thrust_max: f64,
+    quant_xmin: f64,
+    quant_delta: f64,
+    quantize: bool,
+    quant_frame: i32,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        let s = ControllerSettings::default();
+        Self {
+            controller: 0,
+            ts: s.nmpc.dt,
+            n: s.nmpc.horizon as i32,
+            sigma: s.trigger.sigma,
+            td: s.planner.td,
+            thrust_max: s.thrusters.u_max,
+            quant_xmin: s.feedback.quantizer.xmin,
+            quant_delta: s.feedback.quantizer.delta,
+            quantize: s.feedback.quantize,
+            quant_frame: 0,
+        }
+    }
+}
+
+/// FMU name of a [`ControllerSettings`] field (or an initial input), for messages.
+fn fmu_name(field: &str) -> String {
+    let known = [
+        ("nmpc.dt", "parameter `Ts`"),
+        ("nmpc.horizon", "parameter `N`"),
+        ("trigger.sigma", "parameter `sigma`"),
+        ("planner.td", "parameter `Td`"),
+        ("thrusters.u_max", "parameter `thrustMax`"),
+        ("feedback.quantizer.xmin", "parameter `quant.xmin`"),
+        ("feedback.quantizer.delta", "parameter `quant.delta`"),
+        ("dock.u", "input `hov.u`"),
+        ("dock.v", "input `hov.v`"),
+    ];
+    if let Some((_, n)) = known.iter().find(|(f, _)| *f == field) {
+        return n.to_string();
+    }
+    let index = |prefix: &str| {
+        field
+            .strip_prefix(prefix)
+            .and_then(|r| r.strip_suffix(']'))
+            .and_then(|i| i.parse::<usize>().ok())
+    };
+    if let Some(i) = index("uuv0[").filter(|&i| i < 8) {
+        return format!("input `uuv.{}`", STATE_NAMES[i]);
+    }
+    if let Some(i) = index("dock.pose0[").filter(|&i| i < 4) {
+        return format!("input `hov.{}`", HOV_NAMES[i]);
+    }
+    format!("setting `{field}`")
+}
+
+impl Params {
+    /// The controller kind and settings, or an error naming the FMU parameter.
+    fn settings(&self) -> Result<(ControllerKind, ControllerSettings), String> {
+        let kind = ControllerKind::from_code(self.controller as i64).ok_or_else(|| {
+            format!(
+                "parameter `controller` must be 0 (etqmpc), 1 (mpc) or 2 (bsc), got {}",
+                self.controller
+            )
+        })?;
+        let frame = QuantFrame::from_code(self.quant_frame as i64).ok_or_else(|| {
+            format!(
+                "parameter `quant.frame` must be 0 (absolute), 1 (dock_relative) or 2 (error), got {}",
+                self.quant_frame
+            )
+        })?;
+        if self.n < 1 {
+            return Err(format!("parameter `N` must be >= 1, got {}", self.n));
+        }
+        let mut s = ControllerSettings::default();
+        s.nmpc.dt = self.ts;
+        s.nmpc.horizon = self.n as usize;
+        s.trigger.sigma = self.sigma;
+        s.planner.td = self.td;
+        s.thrusters.u_max = self.thrust_max;
+        s.feedback.quantizer.xmin = self.quant_xmin;
+        s.feedback.quantizer.delta = self.quant_delta;
+        s.feedback.quantize = self.quantize;
+        s.feedback.frame = frame;
+        s.validate()
+            .map_err(|e| format!("{} ({}): {}", fmu_name(&e.field), e.field, e.message))?;
+        Ok((kind, s))
+    }
+}
+
+/// The inputs at `fmi2ExitInitializationMode`, from which the reference is planned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Start {
+    uuv: [f64; 8],
+    hov: [f64; 6],
+}
+
+/// Everything the master sees plus what defines the run; part of the FMU state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Data {
+    uuv: [f64; 8],
+    hov: [f64; 6],
+    thrust: [f64; 6],
+    tau: [f64; 4],
+    reference: [f64; 8],
+    triggered: bool,
+    local_mode: bool,
+    solves: i32,
+    transmissions: i32,
+    solver_failures: i32,
+    rejected_samples: i32,
+    params: Params,
+    /// Set by `fmi2ExitInitializationMode`.
+    start: Option<Start>,
+    /// Internal ticks run so far; tick j runs at `j * Ts` after the start.
+    ticks: u64,
+}
+
+/// The run the instance holds: built from `(params, start)`.
+struct Run {
+    params: Params,
+    start: Start,
+    ctrl: DockingController,
+    thrusters: Thrusters,
+}
+
+impl Run {
+    fn build(params: &Params, start: &Start) -> Result<Self, String> {
+        let (kind, settings) = params.settings()?;
+        let mut uuv0 = State::from(start.uuv);
+        uuv0[3] = heading(uuv0[3]);
+        let h = &start.hov;
+        let dock = DockMotion {
+            pose0: [h[0], h[1], h[2], heading(h[3])],
+            u: h[4],
+            v: h[5],
+        };
+        let ctrl = DockingController::new(kind, &settings, &uuv0, &dock).map_err(|e| match e {
+            Error::Config(c) => format!("{} ({}): {}", fmu_name(&c.field), c.field, c.message),
+            Error::Infeasible(m) => format!(
+                "no docking reference within Td = {} s from the inputs at initialization: {m}",
+                params.td
+            ),
+            Error::Solver(m) => format!("planning the docking reference failed: {m}"),
+        })?;
+        let thrusters = settings
+            .uuv()
+            .map_err(|e| e.to_string())?
+            .thrusters()
+            .clone();
+        Ok(Self {
+            params: params.clone(),
+            start: start.clone(),
+            ctrl,
+            thrusters,
+        })
+    }
+}
+
+/// A heading inside (-pi, pi] as is (bit for bit), any other wrapped into it.
+fn heading(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        a
+    } else {
+        wrap_angle(a)
+    }
+}
+
+fn count(n: u64) -> i32 {
+    n.min(i32::MAX as u64) as i32
+}
+
+/// The serialized FMU state.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    data: Data,
+    controller: Option<ControllerSnapshot>,
+}
+
+pub struct Controller {
+    data: Data,
+    run: Option<Run>,
+}
+
+impl Controller {
+    fn publish(&mut self) {
+        let Some(run) = &self.run else { return };
+        let c = &run.ctrl;
+        let st = c.stats();
+        self.data.solves = count(st.solves);
+        self.data.solver_failures = count(st.solver_failures);
+        self.data.transmissions = count(c.transmissions());
+        self.data.rejected_samples = count(c.feedback().lost_samples());
+    }
+
+    fn non_finite_inputs(&self) -> Vec<String> {
+        let uuv = (0..8)
+            .filter(|&i| !self.data.uuv[i].is_finite())
+            .map(|i| format!("uuv.{}", STATE_NAMES[i]));
+        let hov = (0..6)
+            .filter(|&i| !self.data.hov[i].is_finite())
+            .map(|i| format!("hov.{}", HOV_NAMES[i]));
+        uuv.chain(hov).collect()
+    }
+}
+
+impl Model for Controller {
+    const INFO: ModelInfo = ModelInfo {
+        model_identifier: "etqmpc",
+        model_name: "etqmpc",
+        description: "Docking controller for a UUV and a moving HOV: event-triggered quantized NMPC (ETQMPC), periodic NMPC or backstepping",
+        version: env!("CARGO_PKG_VERSION"),
+        default_experiment: DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 20.0,
+            step_size: 0.01,
+        },
+    };
+
+    fn variables() -> Vec<Variable<Self>> {
+        let mut v = Vec::new();
+        for i in 0..8 {
+            v.push(
+                Variable::real(format!("uuv.{}", STATE_NAMES[i]), move |m: &mut Self| {
+                    &mut m.data.uuv[i]
+                })
+                .input()
+                .unit(STATE_UNITS[i])
+                .describe(format!("measured UUV state `{}` (SPEC §1)", STATE_NAMES[i])),
+            );
+        }
+        for i in 0..6 {
+            v.push(
+                Variable::real(format!("hov.{}", HOV_NAMES[i]), move |m: &mut Self| {
+                    &mut m.data.hov[i]
+                })
+                .input()
+                .unit(HOV_UNITS[i])
+                .describe(HOV_MEANING[i]),
+            );
+        }
+        for i in 0..6 {
+            v.push(
+                Variable::real(format!("thrust[{}]", i + 1), move |m: &mut Self| {
+                    &mut m.data.thrust[i]
+                })
+                .output()
+                .unit("N")
+                .describe(format!(
+                    "command of thruster T{} for the step, within +-thrustMax",
+                    i + 1
+                )),
+            );
+        }
+        for i in 0..4 {
+            v.push(
+                Variable::real(format!("tau.{}", TAU_NAMES[i]), move |m: &mut Self| {
+                    &mut m.data.tau[i]
+                })
+                .output()
+                .unit(TAU_UNITS[i])
+                .describe("body wrench of the command, Theta * thrust"),
+            );
+        }
+        for i in 0..8 {
+            v.push(
+                Variable::real(format!("ref.{}", STATE_NAMES[i]), move |m: &mut Self| {
+                    &mut m.data.reference[i]
+                })
+                .output()
+                .unit(STATE_UNITS[i])
+                .describe("reference state X_d at the step's start"),
+            );
+        }
+        v.push(
+            Variable::boolean("triggered", |m: &mut Self| &mut m.data.triggered)
+                .output()
+                .describe("a tick of this step started a new NMPC solve"),
+        );
+        v.push(
+            Variable::boolean("localMode", |m: &mut Self| &mut m.data.local_mode)
+                .output()
+                .describe("the last tick ran the dual-mode local law"),
+        );
+        let counters: [(&str, fn(&mut Self) -> &mut i32, &str); 4] = [
+            ("solves", |m| &mut m.data.solves, "NMPC solves so far"),
+            (
+                "transmissions",
+                |m| &mut m.data.transmissions,
+                "transmitted quantized channel updates so far",
+            ),
+            (
+                "solverFailures",
+                |m| &mut m.data.solver_failures,
+                "failed solves (SPEC §5 fallback) so far",
+            ),
+            (
+                "rejectedSamples",
+                |m| &mut m.data.rejected_samples,
+                "input samples lost to non-finite values (last quantized state held)",
+            ),
+        ];
+        for (name, place, what) in counters {
+            v.push(Variable::integer(name, place).output().describe(what));
+        }
+        v.push(
+            Variable::integer("controller", |m: &mut Self| &mut m.data.params.controller)
+                .parameter()
+                .describe("control law: 0 etqmpc, 1 mpc (solve every tick), 2 bsc (backstepping)"),
+        );
+        v.push(
+            Variable::real("Ts", |m: &mut Self| &mut m.data.params.ts)
+                .parameter()
+                .unit("s")
+                .describe("control period delta; communication steps must be multiples of it"),
+        );
+        v.push(
+            Variable::integer("N", |m: &mut Self| &mut m.data.params.n)
+                .parameter()
+                .describe("NMPC horizon in ticks"),
+        );
+        v.push(
+            Variable::real("sigma", |m: &mut Self| &mut m.data.params.sigma)
+                .parameter()
+                .describe("event-trigger level on ||X_q - Xhat*||_W"),
+        );
+        v.push(
+            Variable::real("Td", |m: &mut Self| &mut m.data.params.td)
+                .parameter()
+                .unit("s")
+                .describe("docking time of the planned reference"),
+        );
+        v.push(
+            Variable::real("thrustMax", |m: &mut Self| &mut m.data.params.thrust_max)
+                .parameter()
+                .unit("N")
+                .describe("thruster bound Umax"),
+        );
+        v.push(
+            Variable::real("quant.xmin", |m: &mut Self| &mut m.data.params.quant_xmin)
+                .parameter()
+                .describe("smallest quantizer level Xmin (units of each channel)"),
+        );
+        v.push(
+            Variable::real("quant.delta", |m: &mut Self| &mut m.data.params.quant_delta)
+                .parameter()
+                .describe("quantizer half-level ratio delta_q, in (0, 1)"),
+        );
+        v.push(
+            Variable::boolean("quantize", |m: &mut Self| &mut m.data.params.quantize)
+                .parameter()
+                .describe("quantize the feedback (false: exact state)"),
+        );
+        v.push(
+            Variable::integer("quant.frame", |m: &mut Self| &mut m.data.params.quant_frame)
+                .parameter()
+                .describe("what is quantized: 0 absolute, 1 dock_relative, 2 error"),
+        );
+        v
+    }
+
+    fn new() -> Self {
+        let dock = DockMotion::default();
+        Self {
+            data: Data {
+                uuv: [0.0; 8],
+                hov: [
+                    dock.pose0[0],
+                    dock.pose0[1],
+                    dock.pose0[2],
+                    dock.pose0[3],
+                    dock.u,
+                    dock.v,
+                ],
+                thrust: [0.0; 6],
+                tau: [0.0; 4],
+                reference: [0.0; 8],
+                triggered: false,
+                local_mode: false,
+                solves: 0,
+                transmissions: 0,
+                solver_failures: 0,
+                rejected_samples: 0,
+                params: Params::default(),
+                start: None,
+                ticks: 0,
+            },
+            run: None,
+        }
+    }
+
+    fn exit_initialization(&mut self, _log: &mut Log) -> Result<(), String> {
+        let start = Start {
+            uuv: self.data.uuv,
+            hov: self.data.hov,
+        };
+        let run = Run::build(&self.data.params, &start)?;
+        let x_d = run.ctrl.plan().reference(0.0);
+        self.data.reference.copy_from_slice(x_d.as_slice());
+        self.data.thrust = [0.0; 6];
+        self.data.tau = [0.0; 4];
+        self.data.triggered = false;
+        self.data.local_mode = false;
+        self.data.start = Some(start);
+        self.data.ticks = 0;
+        self.run = Some(run);
+        self.publish();
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, log: &mut Log) -> Result<(), String> {
+        let ts = self.data.params.ts;
+        let ratio = h / ts;
+        let k = ratio.round();
+        if !(k >= 1.0 && (ratio - k).abs() < 1e-9) {
+            return Err(format!(
+                "communication step h = {h} s is not a positive integer multiple of Ts = {ts} s \
+                 (h / Ts = {ratio}); use h = k * Ts, k = 1, 2, ..."
+            ));
+        }
+        if k > 1e7 {
+            return Err(format!(
+                "communication step h = {h} s is {k} ticks of Ts; at most 1e7"
+            ));
+        }
+        let lost = self.non_finite_inputs();
+        if !lost.is_empty() {
+            log.warning(format!(
+                "non-finite input(s) {} at t = {t} s: sample treated as lost, last quantized state held",
+                lost.join(", ")
+            ));
+        }
+        let d = &self.data;
+        let mut x = State::from(d.uuv);
+        x[3] = heading(x[3]);
+        let dock = DockState {
+            pose: [d.hov[0], d.hov[1], d.hov[2], heading(d.hov[3])],
+            u: d.hov[4],
+            v: d.hov[5],
+        };
+        let run = self
+            .run
+            .as_mut()
+            .ok_or("no controller: fmi2ExitInitializationMode did not succeed")?;
+        let k = k as usize;
+        let mut sum = Thrust::zeros();
+        let mut triggered = false;
+        for j in 0..k {
+            let out = run.ctrl.step(self.data.ticks as f64 * ts, &x, &dock);
+            self.data.ticks += 1;
+            if j == 0 {
+                self.data.reference.copy_from_slice(out.x_d.as_slice());
+                sum = out.thrust;
+            } else {
+                sum += out.thrust;
+            }
+            triggered |= out.triggered();
+            self.data.local_mode = out.local_mode;
+        }
+        let umax = run.thrusters.u_max();
+        let thrust = if k == 1 {
+            sum
+        } else {
+            (sum / k as f64).map(|v| v.clamp(-umax, umax))
+        };
+        let tau = run.thrusters.wrench(&thrust);
+        self.data.thrust.copy_from_slice(thrust.as_slice());
+        self.data.tau.copy_from_slice(tau.as_slice());
+        self.data.triggered = triggered;
+        self.publish();
+        Ok(())
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>, String> {
+        fmi2::blob::to_bytes(&Saved {
+            data: self.data.clone(),
+            controller: self.run.as_ref().map(|r| r.ctrl.snapshot()),
+        })
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let saved: Saved = fmi2::blob::from_bytes(bytes)?;
+        let run = match (&saved.controller, &saved.data.start) {
+            (Some(snap), Some(start)) => {
+                // Reuse the controller this instance holds if it was built from the
+                // same parameters and initial inputs; otherwise plan afresh.
+                let reuse = self
+                    .run
+                    .take()
+                    .filter(|r| r.params == saved.data.params && r.start == *start);
+                let mut run = match reuse {
+                    Some(r) => r,
+                    None => Run::build(&saved.data.params, start)?,
+                };
+                run.ctrl
+                    .restore(snap)
+                    .map_err(|e| format!("cannot restore the controller: {e}"))?;
+                Some(run)
+            }
+            (None, None) => None,
+            _ => {
+                return Err(
+                    "FMU state is inconsistent (controller without start or vice versa)".into(),
+                )
+            }
+        };
+        self.data = saved.data;
+        self.run = run;
+        Ok(())
+    }
+}
+
+fmi2::export_fmi2!(Controller);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmi2::xml;
+
+    #[test]
+    fn table_is_valid_and_names_match_spec() {
+        let vars = Controller::variables();
+        fmi2::vars::validate(&vars).unwrap();
+        let names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
+        let mut expected: Vec<String> = STATE_NAMES.iter().map(|n| format!("uuv.{n}")).collect();
+        expected.extend(HOV_NAMES.iter().map(|n| format!("hov.{n}")));
+        expected.extend((1..=6).map(|i| format!("thrust[{i}]")));
+        expected.extend(TAU_NAMES.iter().map(|n| format!("tau.{n}")));
+        expected.extend(STATE_NAMES.iter().map(|n| format!("ref.{n}")));
+        for n in [
+            "triggered",
+            "localMode",
+            "solves",
+            "transmissions",
+            "solverFailures",
+            "rejectedSamples",
+            "controller",
+            "Ts",
+            "N",
+            "sigma",
+            "Td",
+            "thrustMax",
+            "quant.xmin",
+            "quant.delta",
+            "quantize",
+            "quant.frame",
+        ] {
+            expected.push(n.into());
+        }
+        assert_eq!(names, expected);
+    }
+
+    #[test]
+    fn invalid_parameters_name_the_fmu_parameter() {
+        let cases: [(fn(&mut Params), &str); 8] = [
+            (|p| p.sigma = 0.0, "`sigma`"),
+            (|p| p.n = 0, "`N`"),
+            (|p| p.ts = -0.01, "`Ts`"),
+            (|p| p.thrust_max = 0.0, "`thrustMax`"),
+            (|p| p.td = f64::NAN, "`Td`"),
+            (|p| p.quant_delta = 1.5, "`quant.delta`"),
+            (|p| p.controller = 3, "`controller`"),
+            (|p| p.quant_frame = -1, "`quant.frame`"),
+        ];
+        for (break_it, name) in cases {
+            let mut p = Params::default();
+            break_it(&mut p);
+            let e = p.settings().unwrap_err();
+            assert!(e.contains(name), "{name}: {e}");
+        }
+        assert!(Params::default().settings().is_ok());
+    }
+
+    #[test]
+    fn headings_in_range_pass_untouched() {
+        for a in [0.3, -0.3, PI, -PI + 1e-12, 1e-300] {
+            assert_eq!(heading(a).to_bits(), a.to_bits());
+        }
+        assert!((heading(0.3 + 2.0 * PI) - 0.3).abs() < 1e-15);
+        assert_eq!(heading(-PI), wrap_angle(-PI));
+        assert_eq!(fmu_name("uuv0[3]"), "input `uuv.psi`");
+        assert_eq!(fmu_name("dock.pose0[0]"), "input `hov.x`");
+        assert_eq!(fmu_name("nmpc.q[2]"), "setting `nmpc.q[2]`");
+    }
+
+    #[test]
+    fn model_description_has_every_output() {
+        let md = xml::model_description::<Controller>();
+        assert!(md.contains(r#"modelIdentifier="etqmpc""#));
+        // 6 thrust + 4 tau + 8 ref + 2 Booleans + 4 counters.
+        assert_eq!(xml::output_indices(&Controller::variables()).len(), 24);
+        assert!(md.contains(r#"<ScalarVariable name="quant.frame""#));
+    }
+}
