@@ -24,19 +24,20 @@
 //!   inputs (planning is deterministic) unless the instance already holds that
 //!   one, and the snapshot is restored into it: the run continues bit for bit.
 
-use controller::docking::{
-    ControllerKind, ControllerSettings, ControllerSnapshot, DockingController,
-};
-use controller::feedback::{DockState, QuantFrame};
+use controller::docking::{ControllerSnapshot, DockingController};
+use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::{DockMotion, Error, State, Thrust, Thrusters};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
+mod params;
+use params::{fmu_name, Params};
+
+pub(crate) const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
 const STATE_UNITS: [&str; 8] = ["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"];
-const HOV_NAMES: [&str; 6] = ["x", "y", "z", "psi", "u", "v"];
+pub(crate) const HOV_NAMES: [&str; 6] = ["x", "y", "z", "psi", "u", "v"];
 const HOV_UNITS: [&str; 6] = ["m", "m", "m", "rad", "m/s", "m/s"];
 const HOV_MEANING: [&str; 6] = [
     "north position of the dock origin O (NED)",
@@ -48,104 +49,6 @@ const HOV_MEANING: [&str; 6] = [
 ];
 const TAU_NAMES: [&str; 4] = ["X", "Y", "Z", "N"];
 const TAU_UNITS: [&str; 4] = ["N", "N", "N", "N.m"];
-
-/// The FMU parameters (SPEC §10), mapped onto [`ControllerSettings`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct Params {
-    controller: i32,
-    ts: f64,
-    n: i32,
-    sigma: f64,
-    td: f64,
-    thrust_max: f64,
-    quant_xmin: f64,
-    quant_delta: f64,
-    quantize: bool,
-    quant_frame: i32,
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        let s = ControllerSettings::default();
-        Self {
-            controller: 0,
-            ts: s.nmpc.dt,
-            n: s.nmpc.horizon as i32,
-            sigma: s.trigger.sigma,
-            td: s.planner.td,
-            thrust_max: s.thrusters.u_max,
-            quant_xmin: s.feedback.quantizer.xmin,
-            quant_delta: s.feedback.quantizer.delta,
-            quantize: s.feedback.quantize,
-            quant_frame: 0,
-        }
-    }
-}
-
-/// FMU name of a [`ControllerSettings`] field (or an initial input), for messages.
-fn fmu_name(field: &str) -> String {
-    let known = [
-        ("nmpc.dt", "parameter `Ts`"),
-        ("nmpc.horizon", "parameter `N`"),
-        ("trigger.sigma", "parameter `sigma`"),
-        ("planner.td", "parameter `Td`"),
-        ("thrusters.u_max", "parameter `thrustMax`"),
-        ("feedback.quantizer.xmin", "parameter `quant.xmin`"),
-        ("feedback.quantizer.delta", "parameter `quant.delta`"),
-        ("dock.u", "input `hov.u`"),
-        ("dock.v", "input `hov.v`"),
-    ];
-    if let Some((_, n)) = known.iter().find(|(f, _)| *f == field) {
-        return n.to_string();
-    }
-    let index = |prefix: &str| {
-        field
-            .strip_prefix(prefix)
-            .and_then(|r| r.strip_suffix(']'))
-            .and_then(|i| i.parse::<usize>().ok())
-    };
-    if let Some(i) = index("uuv0[").filter(|&i| i < 8) {
-        return format!("input `uuv.{}`", STATE_NAMES[i]);
-    }
-    if let Some(i) = index("dock.pose0[").filter(|&i| i < 4) {
-        return format!("input `hov.{}`", HOV_NAMES[i]);
-    }
-    format!("setting `{field}`")
-}
-
-impl Params {
-    /// The controller kind and settings, or an error naming the FMU parameter.
-    fn settings(&self) -> Result<(ControllerKind, ControllerSettings), String> {
-        let kind = ControllerKind::from_code(self.controller as i64).ok_or_else(|| {
-            format!(
-                "parameter `controller` must be 0 (etqmpc), 1 (mpc) or 2 (bsc), got {}",
-                self.controller
-            )
-        })?;
-        let frame = QuantFrame::from_code(self.quant_frame as i64).ok_or_else(|| {
-            format!(
-                "parameter `quant.frame` must be 0 (absolute), 1 (dock_relative) or 2 (error), got {}",
-                self.quant_frame
-            )
-        })?;
-        if self.n < 1 {
-            return Err(format!("parameter `N` must be >= 1, got {}", self.n));
-        }
-        let mut s = ControllerSettings::default();
-        s.nmpc.dt = self.ts;
-        s.nmpc.horizon = self.n as usize;
-        s.trigger.sigma = self.sigma;
-        s.planner.td = self.td;
-        s.thrusters.u_max = self.thrust_max;
-        s.feedback.quantizer.xmin = self.quant_xmin;
-        s.feedback.quantizer.delta = self.quant_delta;
-        s.feedback.quantize = self.quantize;
-        s.feedback.frame = frame;
-        s.validate()
-            .map_err(|e| format!("{} ({}): {}", fmu_name(&e.field), e.field, e.message))?;
-        Ok((kind, s))
-    }
-}
 
 /// The inputs at `fmi2ExitInitializationMode`, from which the reference is planned.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -228,6 +131,9 @@ fn heading(a: f64) -> f64 {
 fn count(n: u64) -> i32 {
     n.min(i32::MAX as u64) as i32
 }
+
+/// An Integer output: name, field, description.
+type Counter = (&'static str, fn(&mut Controller) -> &mut i32, &'static str);
 
 /// The serialized FMU state.
 #[derive(Serialize, Deserialize)]
@@ -341,7 +247,7 @@ impl Model for Controller {
                 .output()
                 .describe("the last tick ran the dual-mode local law"),
         );
-        let counters: [(&str, fn(&mut Self) -> &mut i32, &str); 4] = [
+        let counters: [Counter; 4] = [
             ("solves", |m| &mut m.data.solves, "NMPC solves so far"),
             (
                 "transmissions",
@@ -610,36 +516,12 @@ mod tests {
     }
 
     #[test]
-    fn invalid_parameters_name_the_fmu_parameter() {
-        let cases: [(fn(&mut Params), &str); 8] = [
-            (|p| p.sigma = 0.0, "`sigma`"),
-            (|p| p.n = 0, "`N`"),
-            (|p| p.ts = -0.01, "`Ts`"),
-            (|p| p.thrust_max = 0.0, "`thrustMax`"),
-            (|p| p.td = f64::NAN, "`Td`"),
-            (|p| p.quant_delta = 1.5, "`quant.delta`"),
-            (|p| p.controller = 3, "`controller`"),
-            (|p| p.quant_frame = -1, "`quant.frame`"),
-        ];
-        for (break_it, name) in cases {
-            let mut p = Params::default();
-            break_it(&mut p);
-            let e = p.settings().unwrap_err();
-            assert!(e.contains(name), "{name}: {e}");
-        }
-        assert!(Params::default().settings().is_ok());
-    }
-
-    #[test]
     fn headings_in_range_pass_untouched() {
         for a in [0.3, -0.3, PI, -PI + 1e-12, 1e-300] {
             assert_eq!(heading(a).to_bits(), a.to_bits());
         }
         assert!((heading(0.3 + 2.0 * PI) - 0.3).abs() < 1e-15);
         assert_eq!(heading(-PI), wrap_angle(-PI));
-        assert_eq!(fmu_name("uuv0[3]"), "input `uuv.psi`");
-        assert_eq!(fmu_name("dock.pose0[0]"), "input `hov.x`");
-        assert_eq!(fmu_name("nmpc.q[2]"), "setting `nmpc.q[2]`");
     }
 
     #[test]

@@ -155,6 +155,12 @@ impl Fmu {
         F.get_or_init(|| Fmu::open("uuv_plant").unwrap_or_else(|e| panic!("{e}")))
     }
 
+    /// The packed `etqmpc.fmu` (the controller), loaded once.
+    pub fn controller() -> &'static Fmu {
+        static F: OnceLock<Fmu> = OnceLock::new();
+        F.get_or_init(|| Fmu::open("etqmpc").unwrap_or_else(|e| panic!("{e}")))
+    }
+
     /// A test-fixture binary, unpacked in `target/release/lib<id>.so`; its model
     /// description comes from the glue's `fmu_glue_model_description` symbol.
     pub fn fixture(id: &str) -> &'static Fmu {
@@ -349,6 +355,38 @@ impl Instance {
         let mut out = vec![f64::NAN; vrs.len()];
         let s = unsafe { (self.api().get_real)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         (s, out)
+    }
+
+    pub fn set_int(&self, names: &[&str], values: &[i32]) -> Status {
+        let vrs: Vec<u32> = names.iter().map(|n| self.fmu.vr(n)).collect();
+        assert_eq!(vrs.len(), values.len());
+        unsafe { (self.api().set_integer)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) }
+    }
+
+    pub fn get_int(&self, names: &[&str]) -> (Status, Vec<i32>) {
+        let vrs: Vec<u32> = names.iter().map(|n| self.fmu.vr(n)).collect();
+        let mut out = vec![i32::MIN; vrs.len()];
+        let s =
+            unsafe { (self.api().get_integer)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        (s, out)
+    }
+
+    pub fn set_bool(&self, names: &[&str], values: &[bool]) -> Status {
+        let vrs: Vec<u32> = names.iter().map(|n| self.fmu.vr(n)).collect();
+        let v: Vec<fmi2Boolean> = values.iter().map(|&b| b as fmi2Boolean).collect();
+        unsafe { (self.api().set_boolean)(self.c, vrs.as_ptr(), vrs.len(), v.as_ptr()) }
+    }
+
+    pub fn get_bool(&self, names: &[&str]) -> (Status, Vec<bool>) {
+        let vrs: Vec<u32> = names.iter().map(|n| self.fmu.vr(n)).collect();
+        let mut out = vec![-1 as fmi2Boolean; vrs.len()];
+        let s =
+            unsafe { (self.api().get_boolean)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        (s, out.iter().map(|&b| b != 0).collect())
+    }
+
+    pub fn terminate(&self) -> Status {
+        unsafe { (self.api().terminate)(self.c) }
     }
 
     pub fn step(&self, t: f64, h: f64) -> Status {

@@ -1,0 +1,667 @@
+//! Importer-side tests of the packed `target/fmu/etqmpc.fmu` (the controller),
+//! alone, against the in-process controller, and stepped Gauss-Seidel with the
+//! packed `uuv_plant.fmu` (run `make fmu` first; `make test` does).
+
+use controller::docking::{ControllerKind, DockingController};
+use controller::scenario::Scenario;
+use controller::{State, Thrust, Uuv};
+use fmi2::types::*;
+use fmu_tests::{Fmu, Instance};
+use std::f64::consts::PI;
+use std::ffi::c_char;
+
+const UUV: [&str; 8] = [
+    "uuv.x", "uuv.y", "uuv.z", "uuv.psi", "uuv.u", "uuv.v", "uuv.w", "uuv.r",
+];
+const HOV: [&str; 6] = ["hov.x", "hov.y", "hov.z", "hov.psi", "hov.u", "hov.v"];
+const THRUST: [&str; 6] = [
+    "thrust[1]",
+    "thrust[2]",
+    "thrust[3]",
+    "thrust[4]",
+    "thrust[5]",
+    "thrust[6]",
+];
+const REALS_OUT: [&str; 18] = [
+    "thrust[1]",
+    "thrust[2]",
+    "thrust[3]",
+    "thrust[4]",
+    "thrust[5]",
+    "thrust[6]",
+    "tau.X",
+    "tau.Y",
+    "tau.Z",
+    "tau.N",
+    "ref.x",
+    "ref.y",
+    "ref.z",
+    "ref.psi",
+    "ref.u",
+    "ref.v",
+    "ref.w",
+    "ref.r",
+];
+const COUNTERS: [&str; 4] = [
+    "solves",
+    "transmissions",
+    "solverFailures",
+    "rejectedSamples",
+];
+const PLANT_STATE: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
+const PLANT_INIT: [&str; 8] = [
+    "init.x", "init.y", "init.z", "init.psi", "init.u", "init.v", "init.w", "init.r",
+];
+const PLANT_IN: [&str; 10] = [
+    "thrust[1]",
+    "thrust[2]",
+    "thrust[3]",
+    "thrust[4]",
+    "thrust[5]",
+    "thrust[6]",
+    "dist.X",
+    "dist.Y",
+    "dist.Z",
+    "dist.N",
+];
+
+fn hov_at(s: &Scenario, t: f64) -> [f64; 6] {
+    let d = s.dock_state(t);
+    [d.pose[0], d.pose[1], d.pose[2], d.pose[3], d.u, d.v]
+}
+
+/// A controller instance initialized with `x0` and the scenario's dock at t = 0;
+/// `configure` sets parameters in InitializationMode. Returns exitInit's status.
+fn try_controller(
+    name: &str,
+    s: &Scenario,
+    x0: &[f64; 8],
+    configure: impl Fn(&Instance),
+) -> (Instance, Status) {
+    let c = Instance::new(Fmu::controller(), name);
+    assert_eq!(c.setup(0.0), Status::Ok);
+    assert_eq!(c.enter_init(), Status::Ok);
+    assert_eq!(c.set(&UUV, x0), Status::Ok);
+    assert_eq!(c.set(&HOV, &hov_at(s, 0.0)), Status::Ok);
+    configure(&c);
+    let st = c.exit_init();
+    (c, st)
+}
+
+fn controller(name: &str, s: &Scenario) -> Instance {
+    let (c, st) = try_controller(name, s, &s.uuv0, |_| {});
+    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+    c
+}
+
+/// Every output, as bits (Reals, then counters, then `triggered`).
+fn outputs(c: &Instance) -> Vec<u64> {
+    let (s1, r) = c.get(&REALS_OUT);
+    let (s2, i) = c.get_int(&COUNTERS);
+    let (s3, b) = c.get_bool(&["triggered", "localMode"]);
+    assert_eq!((s1, s2, s3), (Status::Ok, Status::Ok, Status::Ok));
+    r.iter()
+        .map(|v| v.to_bits())
+        .chain(i.iter().map(|&v| v as u64))
+        .chain(b.iter().map(|&v| v as u64))
+        .collect()
+}
+
+fn thrust_of(c: &Instance) -> Thrust {
+    Thrust::from_column_slice(&c.get(&THRUST).1)
+}
+
+/// The scenario's closed loop with the in-process plant, the controller being an FMU.
+struct Loop {
+    s: Scenario,
+    plant: Uuv,
+    x: State,
+    k: usize,
+}
+
+impl Loop {
+    fn new(case: u8) -> Self {
+        let s = Scenario::case(case).unwrap();
+        Self {
+            plant: s.controller.uuv().unwrap(),
+            x: State::from(s.uuv0),
+            s,
+            k: 0,
+        }
+    }
+
+    fn t(&self) -> f64 {
+        self.k as f64 * self.s.dt()
+    }
+
+    /// One 0.01 s step: inputs (as `edit` changes them) in, thrust out, plant on.
+    fn step_with(
+        &mut self,
+        c: &Instance,
+        edit: impl Fn(&mut [f64; 8], &mut [f64; 6]),
+    ) -> (Status, Vec<u64>) {
+        let mut x: [f64; 8] = self.x.into();
+        let mut hov = hov_at(&self.s, self.t());
+        edit(&mut x, &mut hov);
+        assert_eq!(c.set(&UUV, &x), Status::Ok);
+        assert_eq!(c.set(&HOV, &hov), Status::Ok);
+        let st = c.step(self.t(), self.s.dt());
+        let out = outputs(c);
+        let u = thrust_of(c);
+        self.x = self
+            .plant
+            .rk4(&self.x, &u, &self.s.disturbance(&self.x), self.s.dt());
+        self.k += 1;
+        (st, out)
+    }
+
+    fn step(&mut self, c: &Instance) -> Vec<u64> {
+        let (st, out) = self.step_with(c, |_, _| {});
+        assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+        out
+    }
+
+    fn run(&mut self, c: &Instance, n: usize) -> Vec<u64> {
+        (0..n).flat_map(|_| self.step(c)).collect()
+    }
+}
+
+#[test]
+fn archive_layout_and_model_description() {
+    let fmu = Fmu::controller();
+    let mut e = fmu.entries.clone();
+    e.sort();
+    assert_eq!(
+        e,
+        [
+            "binaries/linux64/etqmpc.so",
+            "documentation/index.html",
+            "modelDescription.xml"
+        ]
+    );
+    let md = &fmu.model_description;
+    assert!(md.contains(r#"modelIdentifier="etqmpc""#));
+    assert!(md.contains(r#"canSerializeFMUstate="true""#));
+    let doc = std::fs::read_to_string(fmu.dir.join("documentation/index.html")).unwrap();
+    for n in UUV.iter().chain(&HOV).chain(&REALS_OUT).chain(&COUNTERS) {
+        assert!(doc.contains(&format!("<code>{n}</code>")), "{n}");
+        fmu.vr(n);
+    }
+    for n in ["controller", "Ts", "N", "sigma", "Td", "thrustMax"] {
+        assert!(md.contains(&format!(r#"name="{n}" valueReference"#)), "{n}");
+    }
+    for n in ["quant.xmin", "quant.delta", "quantize", "quant.frame"] {
+        fmu.vr(n);
+    }
+}
+
+#[test]
+fn full_call_sequence() {
+    let s = Scenario::case(1).unwrap();
+    let c = controller("seq", &s);
+    // After initialization: no command yet, the reference at the start.
+    let plan = DockingController::new(
+        ControllerKind::Etqmpc,
+        &s.controller,
+        &State::from(s.uuv0),
+        &s.dock,
+    )
+    .unwrap();
+    let x_d0: [f64; 8] = plan.plan().reference(0.0).into();
+    let (_, r) = c.get(&REALS_OUT);
+    assert_eq!(&r[..10], &[0.0; 10]);
+    assert_eq!(&r[10..], &x_d0);
+    let mut lp = Loop::new(1);
+    let first = lp.run(&c, 100);
+    let (_, n) = c.get_int(&["solves"]);
+    assert!(n[0] > 0);
+    assert_eq!(c.terminate(), Status::Ok);
+    assert_eq!(
+        c.get_int(&["solves"]),
+        (Status::Ok, n),
+        "readable after Terminate"
+    );
+    assert!(c.take_log().iter().all(|l| l.status == Status::Ok));
+    // Reset, initialize again: the same run.
+    unsafe { assert_eq!((c.api().reset)(c.c), Status::Ok) };
+    c.setup(0.0);
+    c.enter_init();
+    c.set(&UUV, &s.uuv0);
+    c.set(&HOV, &hov_at(&s, 0.0));
+    assert_eq!(c.exit_init(), Status::Ok);
+    assert_eq!(Loop::new(1).run(&c, 100), first);
+}
+
+#[test]
+fn calls_in_a_wrong_state_fail_and_the_instance_survives() {
+    let s = Scenario::case(1).unwrap();
+    let c = Instance::new(Fmu::controller(), "wrong");
+    assert_eq!(c.step(0.0, 0.01), Status::Error, "DoStep before init");
+    assert_eq!(
+        c.exit_init(),
+        Status::Error,
+        "exitInit outside InitializationMode"
+    );
+    assert!(c.take_log()[0].message.contains("illegal call sequence"));
+    let c = controller("wrong2", &s);
+    assert_eq!(c.set(&["sigma"], &[0.1]), Status::Error, "fixed after init");
+    let c = controller("wrong3", &s);
+    assert_eq!(c.set_int(&["N"], &[7]), Status::Error);
+    let c = controller("wrong4", &s);
+    assert_eq!(c.enter_init(), Status::Error);
+    let c = controller("wrong5", &s);
+    assert_eq!(c.terminate(), Status::Ok);
+    assert_eq!(c.step(0.0, 0.01), Status::Error, "DoStep after Terminate");
+    assert_eq!(c.terminate(), Status::Error, "Terminate twice");
+    assert_eq!(c.get_int(&["solves"]).0, Status::Ok);
+}
+
+#[test]
+fn instantiate_rejects_a_wrong_guid() {
+    let fmu = Fmu::controller();
+    let wrong = fmu.guid.replace(|ch: char| ch.is_ascii_hexdigit(), "0");
+    let (inst, log) = Instance::try_new(fmu, "guid", &wrong, FMI2_CO_SIMULATION);
+    assert!(inst.is_none());
+    assert!(log[0].message.contains("GUID"), "{log:?}");
+    let plant_guid = &Fmu::plant().guid;
+    assert!(
+        Instance::try_new(fmu, "guid2", plant_guid, FMI2_CO_SIMULATION)
+            .0
+            .is_none()
+    );
+    assert!(Instance::try_new(fmu, "me", &fmu.guid, FMI2_MODEL_EXCHANGE)
+        .0
+        .is_none());
+}
+
+#[test]
+fn bad_value_references_fail() {
+    let s = Scenario::case(1).unwrap();
+    let c = controller("vr", &s);
+    assert_eq!(c.set_vr(&[9999], &[1.0]), Status::Error);
+    assert!(c.take_log()[0].message.contains("9999"));
+    let c = controller("vr2", &s);
+    assert_eq!(
+        c.set(&["thrust[1]"], &[1.0]),
+        Status::Error,
+        "outputs are not settable"
+    );
+    let c = controller("vr3", &s);
+    let vr = [c.fmu.vr("uuv.x")];
+    let mut i = [0];
+    unsafe {
+        assert_eq!(
+            (c.api().get_integer)(c.c, vr.as_ptr(), 1, i.as_mut_ptr()),
+            Status::Error,
+            "a Real read as Integer"
+        );
+    }
+    let c = controller("vr4", &s);
+    let vr = [c.fmu.vr("solves")];
+    let mut b = [0];
+    unsafe {
+        assert_eq!(
+            (c.api().get_boolean)(c.c, vr.as_ptr(), 1, b.as_mut_ptr()),
+            Status::Error
+        );
+    }
+    let c = controller("vr5", &s);
+    assert_eq!(
+        c.get_vr(&[c.fmu.vr("solves")]).0,
+        Status::Error,
+        "an Integer read as Real"
+    );
+}
+
+unsafe fn serialize(c: &Instance, s: fmi2FMUstate) -> Vec<c_char> {
+    let a = c.api();
+    let mut size = 0usize;
+    assert_eq!(
+        unsafe { (a.serialized_fmu_state_size)(c.c, s, &mut size) },
+        Status::Ok
+    );
+    let mut blob = vec![0 as c_char; size];
+    assert_eq!(
+        unsafe { (a.serialize_fmu_state)(c.c, s, blob.as_mut_ptr(), size) },
+        Status::Ok
+    );
+    blob
+}
+
+#[test]
+fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
+    let s = Scenario::case(2).unwrap();
+    let c = controller("state", &s);
+    let a = *c.api();
+    let mut lp = Loop::new(2);
+    lp.run(&c, 80);
+    let (x80, k80) = (lp.x, lp.k);
+    let mut st: fmi2FMUstate = std::ptr::null_mut();
+    unsafe { assert_eq!((a.get_fmu_state)(c.c, &mut st), Status::Ok) };
+    let first = lp.run(&c, 120);
+    let resume = |c: &Instance| {
+        let mut lp = Loop::new(2);
+        lp.x = x80;
+        lp.k = k80;
+        lp.run(c, 120)
+    };
+    unsafe { assert_eq!((a.set_fmu_state)(c.c, st), Status::Ok) };
+    assert_eq!(resume(&c), first, "set FMU state, same instance");
+
+    let blob = unsafe { serialize(&c, st) };
+    // Into an instance initialized from other inputs (the controller is re-planned
+    // from the stored ones), one initialized alike, and one never initialized.
+    let mut other = s.uuv0;
+    other[0] = 1.0;
+    let targets = [
+        try_controller("state-other", &s, &other, |_| {}).0,
+        controller("state-same", &s),
+        Instance::new(Fmu::controller(), "state-fresh"),
+    ];
+    for t in &targets {
+        let mut st2: fmi2FMUstate = std::ptr::null_mut();
+        unsafe {
+            assert_eq!(
+                (a.deserialize_fmu_state)(t.c, blob.as_ptr(), blob.len(), &mut st2),
+                Status::Ok
+            );
+            assert_eq!(
+                (a.set_fmu_state)(t.c, st2),
+                Status::Ok,
+                "{:?}",
+                t.take_log()
+            );
+            assert_eq!((a.free_fmu_state)(t.c, &mut st2), Status::Ok);
+        }
+        assert_eq!(resume(t), first, "deserialized into {:?}", t.c);
+    }
+    // A truncated blob is refused.
+    let mut st3: fmi2FMUstate = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (a.deserialize_fmu_state)(c.c, blob.as_ptr(), blob.len() - 3, &mut st3),
+            Status::Error
+        );
+        assert_eq!((a.free_fmu_state)(c.c, &mut st), Status::Ok);
+    }
+}
+
+#[test]
+fn four_instances_in_four_threads_match_one() {
+    let one = Loop::new(1).run(&controller("single", &Scenario::case(1).unwrap()), 300);
+    let handles: Vec<_> = (0..4)
+        .map(|i| {
+            std::thread::spawn(move || {
+                let c = controller(&format!("thread{i}"), &Scenario::case(1).unwrap());
+                Loop::new(1).run(&c, 300)
+            })
+        })
+        .collect();
+    for h in handles {
+        assert_eq!(h.join().unwrap(), one);
+    }
+}
+
+/// Controller FMU + plant FMU, Gauss-Seidel at h = 0.01 s, against the in-process run.
+fn gauss_seidel_matches_in_process(case: u8) {
+    let s = Scenario::case(case).unwrap();
+    let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
+    let c = controller(&format!("gs-c{case}"), &s);
+    let p = Instance::new(Fmu::plant(), &format!("gs-p{case}"));
+    p.setup(0.0);
+    p.enter_init();
+    assert_eq!(p.set(&PLANT_INIT, &s.uuv0), Status::Ok);
+    assert_eq!(p.exit_init(), Status::Ok);
+    let [fx, fy, fz] = s.current_force;
+    let dist = [fx, fy, fz, s.current_moment];
+    let (mut dx, mut du) = (0.0_f64, 0.0_f64);
+    let dt = s.dt();
+    for (k, rec) in reference.log.iter().enumerate() {
+        let t = k as f64 * dt;
+        let (_, x) = p.get(&PLANT_STATE);
+        c.set(&UUV, &x);
+        c.set(&HOV, &hov_at(&s, t));
+        assert_eq!(c.step(t, dt), Status::Ok);
+        let (_, u) = c.get(&THRUST);
+        dx = (0..8).fold(dx, |m, i| m.max((x[i] - rec.x[i]).abs()));
+        du = (0..6).fold(du, |m, i| m.max((u[i] - rec.thrust[i]).abs()));
+        let mut inp = u.clone();
+        inp.extend_from_slice(&dist);
+        p.set(&PLANT_IN, &inp);
+        assert_eq!(p.step(t, dt), Status::Ok);
+    }
+    eprintln!("case {case}: largest difference: state {dx:e}, thrust {du:e}");
+    assert!(
+        dx <= 1e-12 && du <= 1e-12,
+        "case {case}: state {dx:e}, thrust {du:e}"
+    );
+    let (_, n) = c.get_int(&["solves", "solverFailures"]);
+    assert_eq!(n[0] as u64, reference.metrics.solves, "case {case}");
+    assert_eq!(n[1] as u64, reference.metrics.solver_failures);
+    assert!(reference.metrics.final_position_error < 0.03);
+}
+
+#[test]
+fn gauss_seidel_with_the_plant_fmu_equals_in_process_case_1() {
+    gauss_seidel_matches_in_process(1);
+}
+
+#[test]
+fn gauss_seidel_with_the_plant_fmu_equals_in_process_case_2() {
+    gauss_seidel_matches_in_process(2);
+}
+
+#[test]
+fn a_step_that_is_not_a_multiple_of_ts_fails_with_a_reason() {
+    let s = Scenario::case(1).unwrap();
+    let c = controller("h015", &s);
+    let a = *c.api();
+    let mut lp = Loop::new(1);
+    lp.run(&c, 10);
+    let mut saved: fmi2FMUstate = std::ptr::null_mut();
+    unsafe { assert_eq!((a.get_fmu_state)(c.c, &mut saved), Status::Ok) };
+    let before = outputs(&c);
+    assert_eq!(c.step(lp.t(), 0.015), Status::Error);
+    let log = c.take_log();
+    assert!(
+        log[0]
+            .message
+            .contains("not a positive integer multiple of Ts"),
+        "{log:?}"
+    );
+    // Nothing changed; the instance is in the error state of the standard (only
+    // get, FMU state, reset and free remain): Terminate is refused as an illegal
+    // call, the previous state can be restored and stepped, and free works.
+    assert_eq!(outputs(&c), before);
+    assert_eq!(c.terminate(), Status::Error);
+    unsafe { assert_eq!((a.set_fmu_state)(c.c, saved), Status::Ok) };
+    assert_eq!(lp.step_with(&c, |_, _| {}).0, Status::Ok);
+    assert_eq!(c.terminate(), Status::Ok);
+    unsafe { assert_eq!((a.free_fmu_state)(c.c, &mut saved), Status::Ok) };
+    // The same with a zero and a negative step: refused.
+    let c = controller("h0", &s);
+    assert_eq!(c.step(0.0, 0.0), Status::Error);
+    // `c` drops: fmi2FreeInstance after the error.
+}
+
+#[test]
+fn a_step_of_five_ticks_runs_them_with_inputs_held() {
+    let s = Scenario::case(1).unwrap();
+    let h = 0.05;
+    let c = controller("h05", &s);
+    let p = Instance::new(Fmu::plant(), "h05-p");
+    p.setup(0.0);
+    p.enter_init();
+    p.set(&PLANT_INIT, &s.uuv0);
+    assert_eq!(p.exit_init(), Status::Ok);
+    // The in-process controller, 5 ticks per step on the held sample, mean thrust.
+    let x0 = State::from(s.uuv0);
+    let mut inproc =
+        DockingController::new(ControllerKind::Etqmpc, &s.controller, &x0, &s.dock).unwrap();
+    let umax = s.controller.thrusters.u_max;
+    let dt = s.dt();
+    let mut x = vec![];
+    for k in 0..400 {
+        let t = k as f64 * h;
+        x = p.get(&PLANT_STATE).1;
+        c.set(&UUV, &x);
+        c.set(&HOV, &hov_at(&s, t));
+        assert_eq!(c.step(t, h), Status::Ok);
+        let (_, u) = c.get(&THRUST);
+        let xs = State::from_column_slice(&x);
+        let dock = s.dock_state(t);
+        let mut sum = Thrust::zeros();
+        for j in 0..5 {
+            let out = inproc.step((5 * k + j) as f64 * dt, &xs, &dock);
+            if j == 0 {
+                sum = out.thrust;
+            } else {
+                sum += out.thrust;
+            }
+        }
+        let mean = (sum / 5.0).map(|v| v.clamp(-umax, umax));
+        assert_eq!(u, mean.as_slice(), "step {k}");
+        assert!(u.iter().all(|v| v.abs() <= umax));
+        let mut inp = u.clone();
+        inp.extend_from_slice(&[0.0; 4]);
+        p.set(&PLANT_IN, &inp);
+        assert_eq!(p.step(t, h), Status::Ok);
+    }
+    let (_, n) = c.get_int(&["solves"]);
+    assert_eq!(n[0] as u64, inproc.stats().solves);
+    let x = p.get(&PLANT_STATE).1;
+    let dock = s.dock.pose_at(20.0);
+    let err =
+        ((x[0] - dock[0]).powi(2) + (x[1] - dock[1]).powi(2) + (x[2] - dock[2]).powi(2)).sqrt();
+    eprintln!(
+        "h = 0.05 s: final docking error {err:.4} m, {} solves",
+        n[0]
+    );
+    // Inputs held over 50 ms cost accuracy (about 13 cm here, against < 3 cm at
+    // h = Ts) and solves (the held sample drifts from the prediction).
+    assert!(err < 0.2, "final docking error {err} m");
+}
+
+#[test]
+fn invalid_parameters_fail_at_exit_init_naming_the_parameter() {
+    let s = Scenario::case(1).unwrap();
+    type Setter = fn(&Instance) -> Status;
+    let cases: [(&str, Setter); 8] = [
+        ("`sigma`", |c| c.set(&["sigma"], &[0.0])),
+        ("`sigma`", |c| c.set(&["sigma"], &[-1.0])),
+        ("`N`", |c| c.set_int(&["N"], &[0])),
+        ("`Ts`", |c| c.set(&["Ts"], &[0.0])),
+        ("`thrustMax`", |c| c.set(&["thrustMax"], &[0.0])),
+        ("`controller`", |c| c.set_int(&["controller"], &[3])),
+        ("`quant.frame`", |c| c.set_int(&["quant.frame"], &[7])),
+        ("`uuv.z`", |c| c.set(&["uuv.z"], &[f64::NAN])),
+    ];
+    for (name, set) in cases {
+        let (c, st) = try_controller(name, &s, &s.uuv0, |c| assert_eq!(set(c), Status::Ok));
+        assert_eq!(st, Status::Error, "{name}");
+        let log = c.take_log();
+        assert!(
+            log.iter().any(|l| l.message.contains(name)),
+            "{name}: {log:?}"
+        );
+        assert_eq!(c.step(0.0, 0.01), Status::Error);
+    }
+}
+
+#[test]
+fn a_non_finite_sample_is_lost_with_a_warning_and_the_next_one_used() {
+    let s = Scenario::case(1).unwrap();
+    let c = controller("nan", &s);
+    let x0 = State::from(s.uuv0);
+    let mut inproc =
+        DockingController::new(ControllerKind::Etqmpc, &s.controller, &x0, &s.dock).unwrap();
+    let mut lp = Loop::new(1);
+    for k in 0..200 {
+        let bad = k == 50 || k == 120;
+        let (xt, t) = (lp.x, lp.t());
+        let (st, out) = lp.step_with(&c, |x, hov| {
+            if k == 50 {
+                x[0] = f64::NAN;
+            }
+            if k == 120 {
+                hov[3] = f64::INFINITY;
+            }
+        });
+        let mut xm = xt;
+        let mut dock = s.dock_state(t);
+        if k == 50 {
+            xm[0] = f64::NAN;
+        }
+        if k == 120 {
+            dock.pose[3] = f64::INFINITY;
+        }
+        let want = inproc.step(t, &xm, &dock);
+        let got: Vec<f64> = out[..6].iter().map(|&b| f64::from_bits(b)).collect();
+        assert_eq!(got, want.thrust.as_slice(), "tick {k}");
+        assert!(out[..18].iter().all(|&b| f64::from_bits(b).is_finite()));
+        if bad {
+            assert_eq!(st, Status::Warning);
+            let log = c.take_log();
+            let what = if k == 50 { "uuv.x" } else { "hov.psi" };
+            assert!(
+                log.iter()
+                    .any(|l| l.status == Status::Warning && l.message.contains(what)),
+                "{log:?}"
+            );
+        } else {
+            assert_eq!(st, Status::Ok);
+        }
+    }
+    assert_eq!(c.get_int(&["rejectedSamples"]).1, [2]);
+    assert!(lp.x.iter().all(|v| v.is_finite()));
+}
+
+/// Runs Case I for 600 ticks with one instance given the headings as they are
+/// and one given `uuv.psi + uuv_turns 2 pi`, `hov.psi + hov_turns 2 pi`; returns
+/// the largest thrust difference and whether every output bit agreed.
+fn shifted_headings(uuv_turns: f64, hov_turns: f64) -> (f64, bool) {
+    let s = Scenario::case(1).unwrap();
+    let plain = controller("psi", &s);
+    let mut x0 = s.uuv0;
+    x0[3] += uuv_turns * 2.0 * PI;
+    let (shifted, st) = try_controller("psi+2pi", &s, &x0, |c| {
+        c.set(&["hov.psi"], &[hov_at(&s, 0.0)[3] + hov_turns * 2.0 * PI]);
+    });
+    assert_eq!(st, Status::Ok);
+    let mut lp = Loop::new(1);
+    let (mut du, mut same) = (0.0_f64, true);
+    for _ in 0..600 {
+        let (x, t) = (lp.x, lp.t());
+        let a = lp.step(&plain);
+        let mut xs: [f64; 8] = x.into();
+        xs[3] += uuv_turns * 2.0 * PI;
+        let mut hov = hov_at(&s, t);
+        hov[3] += hov_turns * 2.0 * PI;
+        shifted.set(&UUV, &xs);
+        shifted.set(&HOV, &hov);
+        assert_eq!(shifted.step(t, s.dt()), Status::Ok);
+        let b = outputs(&shifted);
+        same &= a == b;
+        for i in 0..6 {
+            du = du.max((f64::from_bits(a[i]) - f64::from_bits(b[i])).abs());
+        }
+    }
+    (du, same)
+}
+
+#[test]
+fn headings_wrapped_or_not_give_identical_commands() {
+    for turns in [1.0, -1.0, 3.0] {
+        // The UUV heading, wrapped by the FMU, gives bit-identical commands.
+        assert_eq!(
+            shifted_headings(turns, 0.0),
+            (0.0, true),
+            "uuv.psi + {turns} 2pi"
+        );
+        // The dock heading + 2 pi k has lost its last bits in the master's
+        // addition (1 ulp of 2 pi, 9e-16 rad), which moves the planned reference by
+        // that much; the NMPC answers to its QP tolerance, far below a newton.
+        let (du, _) = shifted_headings(0.0, turns);
+        assert!(du < 1e-3, "hov.psi + {turns} 2pi: thrust differs by {du} N");
+    }
+}
