@@ -24,19 +24,21 @@ RESULTS ?= results
 
 # The main job: plan the docking, run the paper's two cases with every controller
 # (tables beside the paper's), the trigger-level sweep and the design study.
-demo: build
-	@echo "== [1/5] Case I docking reference"
+demo: build fmu py-venv
+	@echo "== [1/6] Case I docking reference"
 	$(RELEASE_BIN) plan --case 1
-	@echo "== [2/5] Case I: ETQMPC, MPC, BSC (quantized and exact feedback)"
+	@echo "== [2/6] Case I: ETQMPC, MPC, BSC (quantized and exact feedback)"
 	$(RELEASE_BIN) dock --case 1 --controller all --out $(RESULTS)/case1
-	@echo "== [3/5] Case II: the same under a 100 N current"
+	@echo "== [3/6] Case II: the same under a 100 N current"
 	$(RELEASE_BIN) dock --case 2 --controller all --out $(RESULTS)/case2
-	@echo "== [4/5] Trigger level sigma against solves and MSE (Figs. 11, 18)"
+	@echo "== [4/6] Trigger level sigma against solves and MSE (Figs. 11, 18)"
 	$(RELEASE_BIN) sweep --case 1 --sigma 0.001,0.002,0.006,0.01,0.02 --out $(RESULTS)/sweep1
 	$(RELEASE_BIN) sweep --case 2 --sigma 0.001,0.002,0.006,0.01,0.02 --out $(RESULTS)/sweep2
-	@echo "== [5/5] Quantizer frame, input-rate weight and trigger weight"
+	@echo "== [5/6] Quantizer frame, input-rate weight and trigger weight"
 	$(RELEASE_BIN) study --case 1 --out $(RESULTS)/study1
 	$(RELEASE_BIN) study --case 2 --out $(RESULTS)/study2
+	@echo "== [6/6] The controller and plant FMUs in closed loop in fmpy (Case I)"
+	$(VENV)/bin/python fmu/examples/fmpy_closed_loop.py --case 1 --fmu-dir target/fmu
 	@echo "== done: results in $(RESULTS)/"
 
 lint:
@@ -51,6 +53,9 @@ fmu:
 # The importer tests in fmu/tests load the packed target/fmu/*.fmu.
 rust-test: fmu
 	$(CARGO) test --workspace --release
+
+# The FMU cross-tool tests (tests/python/test_fmu_*.py) need the packed FMUs and the CLI.
+py-test: fmu build
 
 test: lint rust-test py-test
 

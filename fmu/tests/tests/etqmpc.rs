@@ -430,7 +430,10 @@ fn gauss_seidel_matches_in_process(case: u8) {
         p.set(&PLANT_IN, &inp);
         assert_eq!(p.step(t, dt), Status::Ok);
     }
-    eprintln!("case {case}: largest difference: state {dx:e}, thrust {du:e}");
+    eprintln!(
+        "case {case}: largest difference: state {dx:e}, thrust {du:e}; {} solves",
+        reference.metrics.solves
+    );
     assert!(
         dx <= 1e-12 && du <= 1e-12,
         "case {case}: state {dx:e}, thrust {du:e}"
