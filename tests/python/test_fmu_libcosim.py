@@ -12,7 +12,7 @@ from fmu_common import FMU_DIR, fmu_path
 
 @pytest.fixture(scope="module")
 def runs():
-    fmu_path("etqmpc"), fmu_path("uuv_plant")  # libcosim crashes on a missing file
+    fmu_path("etqmpc"), fmu_path("uuv_plant")  # libcosim would crash on a missing file
     cosim = libcosim_closed_loop.run(FMU_DIR, case=1)
     jacobi = fmpy_closed_loop.run(FMU_DIR, case=1, jacobi=True, moving_dock=False, ns_clock=True)
     return cosim, jacobi

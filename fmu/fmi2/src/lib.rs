@@ -53,14 +53,16 @@ mod tests;
 pub use model::{DefaultExperiment, Log, Model, ModelInfo};
 pub use vars::{Causality, Initial, Variability, Variable};
 
-/// Names of the two non-FMI symbols every exported FMU also carries, used by
+/// Names of the non-FMI symbols every exported FMU also carries, used by
 /// `fmu-pack` to write `modelDescription.xml` and `documentation/index.html` from
 /// the very binary it packs. Each returns a NUL-terminated UTF-8 string owned by the
 /// library (or NULL on an internal error).
 pub const SYMBOL_MODEL_DESCRIPTION: &str = "fmu_glue_model_description";
 pub const SYMBOL_DOCUMENTATION: &str = "fmu_glue_documentation";
+/// A third helper symbol: the variable table as Markdown (`fmu-pack --markdown ID`).
+pub const SYMBOL_MARKDOWN: &str = "fmu_glue_markdown";
 
-/// Exports the 34 FMI 2.0 Co-Simulation functions (and the two packing helpers)
+/// Exports the 34 FMI 2.0 Co-Simulation functions (and the three packing helpers)
 /// for model type `$model` from the calling cdylib crate. Use once per crate.
 #[macro_export]
 macro_rules! export_fmi2 {
@@ -307,6 +309,19 @@ macro_rules! export_fmi2 {
                     ::std::sync::OnceLock::new();
                 TEXT.get_or_init(|| {
                     ::std::panic::catch_unwind($crate::xml::model_description::<$model>)
+                        .ok()
+                        .and_then(|s| ::std::ffi::CString::new(s).ok())
+                })
+                .as_ref()
+                .map_or(::std::ptr::null(), |s| s.as_ptr())
+            }
+            /// Packing helper (not FMI): the variable table as Markdown.
+            #[no_mangle]
+            pub extern "C" fn fmu_glue_markdown() -> *const c_char {
+                static TEXT: ::std::sync::OnceLock<Option<::std::ffi::CString>> =
+                    ::std::sync::OnceLock::new();
+                TEXT.get_or_init(|| {
+                    ::std::panic::catch_unwind($crate::xml::markdown::<$model>)
                         .ok()
                         .and_then(|s| ::std::ffi::CString::new(s).ok())
                 })

@@ -268,3 +268,28 @@ pub fn documentation<M: Model>() -> String {
     let _ = writeln!(h, "</table>\n</body></html>");
     h
 }
+
+/// The variable table as Markdown (for README files), from the same rows as the
+/// XML and the HTML page: `fmu-pack --markdown ID` prints it.
+pub fn markdown<M: Model>() -> String {
+    let vars = M::variables();
+    let mut m = String::from(
+        "| name | value reference | causality | variability | type | unit | start | description |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows(&vars) {
+        let v = r.var;
+        let _ = writeln!(
+            m,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            v.name,
+            r.index,
+            v.causality.as_str(),
+            v.variability.as_str(),
+            v.var_type().as_str(),
+            v.unit.unwrap_or(""),
+            r.start.map(|s| s.to_string()).unwrap_or_default(),
+            v.description.replace('|', "\\|")
+        );
+    }
+    m
+}

@@ -10,6 +10,7 @@
 //! The two text files are read from the library itself (the `fmu_glue_*` symbols
 //! that `fmi2::export_fmi2!` adds), so they always describe the packed binary.
 //! Any FMU built with the glue packs with one more `fmu-pack ID` line.
+//! `fmu-pack --markdown ID` prints the binary's variable table as Markdown instead.
 
 use std::ffi::{c_char, CStr};
 use std::io::Write;
@@ -75,8 +76,37 @@ fn pack(id: &str, target: &Path) -> Result<PathBuf, String> {
     Ok(out)
 }
 
+/// `fmu-pack --markdown ID [TARGET_DIR]`: the variable table of the built binary.
+fn markdown(id: &str, target: &Path) -> Result<String, String> {
+    let so = target.join("release").join(format!("lib{id}.so"));
+    // SAFETY: as in `pack`.
+    let lib = unsafe { libloading::Library::new(&so) }
+        .map_err(|e| format!("cannot load {}: {e}", so.display()))?;
+    text(&lib, fmi2::SYMBOL_MARKDOWN)
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--markdown") {
+        args.remove(0);
+        let target = args
+            .get(1)
+            .map_or_else(|| PathBuf::from("target"), PathBuf::from);
+        return match args.first().map(|id| markdown(id, &target)) {
+            Some(Ok(table)) => {
+                print!("{table}");
+                ExitCode::SUCCESS
+            }
+            Some(Err(e)) => {
+                eprintln!("fmu-pack: {e}");
+                ExitCode::FAILURE
+            }
+            None => {
+                eprintln!("usage: fmu-pack --markdown MODEL_ID [TARGET_DIR]");
+                ExitCode::from(2)
+            }
+        };
+    }
     let (id, target) = match args.as_slice() {
         [id] => (id.clone(), PathBuf::from("target")),
         [id, t] => (id.clone(), PathBuf::from(t)),

@@ -1,0 +1,24 @@
+"""The README's "Import the FMU" snippets run as written and print what it says."""
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from fmu_common import ROOT, fmu_path
+
+
+def _snippets():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Import the FMU", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+
+
+@pytest.mark.parametrize("index, expected", [(0, "[750]"), (1, "[1667]")])
+def test_readme_snippet_runs(index, expected):
+    fmu_path("etqmpc"), fmu_path("uuv_plant")  # libcosim would crash on a missing file
+    code = _snippets()[index]
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.splitlines()[0] == expected, out.stdout
