@@ -6,6 +6,9 @@
 
 use crate::bsc::{Bsc, BscSettings};
 use crate::error::{ConfigError, Error};
+use crate::faults::{
+    GuardStats, MeasurementGuard, MeasurementSettings, SampleStatus, SolverFaults,
+};
 use crate::feedback::{DockState, Feedback, FeedbackSettings};
 use crate::frames::state_difference;
 use crate::local_law::{LocalLaw, LocalLawSettings};
@@ -71,6 +74,8 @@ pub struct ControllerSettings {
     pub feedback: FeedbackSettings,
     pub local_law: LocalLawSettings,
     pub bsc: BscSettings,
+    /// Measurement guard: plausibility gate, frozen-sensor check, dead reckoning.
+    pub measurement: MeasurementSettings,
 }
 
 impl ControllerSettings {
@@ -86,7 +91,10 @@ impl ControllerSettings {
         self.local_law
             .validate()
             .map_err(|e| e.within("local_law"))?;
-        self.bsc.validate().map_err(|e| e.within("bsc"))
+        self.bsc.validate().map_err(|e| e.within("bsc"))?;
+        self.measurement
+            .validate()
+            .map_err(|e| e.within("measurement"))
     }
 
     /// The nominal model these settings describe.
@@ -114,6 +122,8 @@ pub struct TickOutput {
     pub local_mode: bool,
     /// The solve of this tick failed and the SPEC §5 fallback was used.
     pub failed: bool,
+    /// What the measurement guard made of this tick's sample.
+    pub sample: SampleStatus,
 }
 
 impl TickOutput {
@@ -139,6 +149,8 @@ pub struct ControllerStats {
     pub solve_time_us: Vec<f64>,
     /// Tick indices at which a solve started, with their cause.
     pub triggers: Vec<(u64, TriggerCause)>,
+    /// Measurement-guard counters (lost, frozen, rejected, re-acquired, dead-reckoned).
+    pub measurement: GuardStats,
 }
 
 /// A docking controller: feedback, reference and one control law.
@@ -156,6 +168,10 @@ pub struct DockingController {
     stats: ControllerStats,
     /// Local-law reads of the full state (counted as transmissions, SPEC §5).
     local_reads: u64,
+    guard: MeasurementGuard,
+    /// The state the law used at the previous tick (dead reckoning starts from it).
+    x_used: State,
+    solver_faults: SolverFaults,
 }
 
 impl DockingController {
@@ -186,6 +202,10 @@ impl DockingController {
             tick: 0,
             stats: ControllerStats::default(),
             local_reads: 0,
+            guard: MeasurementGuard::new(settings.measurement.clone())
+                .map_err(|e| e.within("measurement"))?,
+            x_used: *uuv0,
+            solver_faults: SolverFaults::default(),
         })
     }
 
@@ -219,10 +239,51 @@ impl DockingController {
         self.nmpc.settings().dt
     }
 
+    /// Samples rejected by the plausibility gate so far (FMU output `rejectedSamples`).
+    pub fn rejected_samples(&self) -> u64 {
+        self.guard.stats().rejected
+    }
+
+    /// Make chosen future solves fail (tests of the SPEC §5 fallback; the NMPC
+    /// itself is untouched): see [`SolverFaults`].
+    #[cfg(any(test, feature = "fault-injection"))]
+    pub fn inject_solver_faults(&mut self, faults: SolverFaults) {
+        self.solver_faults = faults;
+    }
+
+    /// Pass the sample through the measurement guard to the feedback channel; a
+    /// sample not accepted is replaced by the dead-reckoned or the held state.
+    fn guarded_sample(
+        &mut self,
+        t: f64,
+        x_meas: &State,
+        dock: &DockState,
+        x_d: &State,
+    ) -> (State, SampleStatus) {
+        let status = self.guard.check(t, x_meas, dock.is_finite());
+        match status {
+            SampleStatus::Accepted | SampleStatus::Reacquired => {
+                return (self.feedback.sample(x_meas, dock, x_d), status)
+            }
+            // Counted as lost by the feedback channel, which holds.
+            SampleStatus::Lost => self.feedback.sample(x_meas, dock, x_d),
+            SampleStatus::Frozen | SampleStatus::Rejected => self.feedback.hold(),
+        };
+        let x = if self.guard.dead_reckon() {
+            self.uuv
+                .rk4(&self.x_used, &self.u_prev, &Wrench::zeros(), self.dt())
+        } else {
+            self.x_used
+        };
+        (x, status)
+    }
+
     /// One control tick at time `t` with the measured state and the dock's state.
     pub fn step(&mut self, t: f64, x_meas: &State, dock: &DockState) -> TickOutput {
         let x_d = self.plan.reference(t);
-        let x_q = self.feedback.sample(x_meas, dock, &x_d);
+        let (x_q, sample) = self.guarded_sample(t, x_meas, dock, &x_d);
+        self.x_used = x_q;
+        self.stats.measurement = *self.guard.stats();
         let mut out = TickOutput {
             thrust: Thrust::zeros(),
             tau: Wrench::zeros(),
@@ -231,6 +292,7 @@ impl DockingController {
             cause: None,
             local_mode: false,
             failed: false,
+            sample,
         };
         let thrust = match self.kind {
             ControllerKind::Bsc => {
@@ -287,7 +349,10 @@ impl DockingController {
             }
             let shift = self.trigger.elapsed();
             let started = Instant::now();
-            let result = self.nmpc.solve(x_q, &self.u_prev, shift);
+            let result = match self.solver_faults.take() {
+                Some(failure) => Err(failure),
+                None => self.nmpc.solve(x_q, &self.u_prev, shift),
+            };
             self.stats
                 .solve_time_us
                 .push(started.elapsed().as_secs_f64() * 1e6);

@@ -154,6 +154,15 @@ impl Feedback {
         xq
     }
 
+    /// A sample withheld by the measurement guard (frozen or implausible): the
+    /// previous `X_q` is held, nothing is transmitted, and it is not counted as lost.
+    pub fn hold(&mut self) -> State {
+        if self.settings.quantize {
+            self.quantizer.hold();
+        }
+        self.last
+    }
+
     /// The latest `X_q`.
     pub fn last(&self) -> &State {
         &self.last
@@ -184,7 +193,7 @@ impl Feedback {
 }
 
 /// Pose relative to O and body velocity relative to the HOV's, in the UUV's body frame.
-fn to_dock_frame(x: &State, dock: &DockState) -> State {
+pub fn to_dock_frame(x: &State, dock: &DockState) -> State {
     let mut rel = *x;
     for i in 0..3 {
         rel[i] = x[i] - dock.pose[i];
@@ -200,7 +209,7 @@ fn to_dock_frame(x: &State, dock: &DockState) -> State {
 
 /// Inverse of [`to_dock_frame`], using the quantized heading for the rotation
 /// (the controller knows no better heading).
-fn from_dock_frame(q: &State, dock: &DockState) -> State {
+pub fn from_dock_frame(q: &State, dock: &DockState) -> State {
     let mut x = *q;
     for i in 0..3 {
         x[i] = q[i] + dock.pose[i];

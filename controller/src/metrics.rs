@@ -87,6 +87,13 @@ pub struct Metrics {
     pub saturated_fraction: f64,
     /// `sum_k U_k' U_k dt`, N^2 s.
     pub thrust_energy: f64,
+    /// Samples lost (non-finite or not delivered), frozen, rejected by the
+    /// plausibility gate, re-acquired, and ticks run on a dead-reckoned state.
+    pub lost_samples: u64,
+    pub frozen_samples: u64,
+    pub rejected_samples: u64,
+    pub reacquired_samples: u64,
+    pub dead_reckoned_ticks: u64,
 }
 
 /// Inputs of [`Metrics::compute`] beyond the log.
@@ -174,6 +181,11 @@ impl Metrics {
             thrust_total_variation: tv,
             saturated_fraction: saturated as f64 / n,
             thrust_energy: energy,
+            lost_samples: facts.stats.measurement.lost,
+            frozen_samples: facts.stats.measurement.frozen,
+            rejected_samples: facts.stats.measurement.rejected,
+            reacquired_samples: facts.stats.measurement.reacquired,
+            dead_reckoned_ticks: facts.stats.measurement.dead_reckoned,
         }
     }
 }

@@ -6,6 +6,7 @@ use crate::docking::{ControllerKind, ControllerSettings, DockingController};
 use crate::error::{self, ConfigError, Error};
 use crate::feedback::DockState;
 use crate::frames::ned_to_body;
+use crate::link::{Link, LinkSettings, LinkStats};
 use crate::metrics::{Metrics, RunFacts, TickRecord};
 use crate::model::{State, Uuv};
 use crate::planner::DockMotion;
@@ -31,6 +32,8 @@ pub struct Scenario {
     pub current_moment: f64,
     /// Controller settings (defaults: the paper's).
     pub controller: ControllerSettings,
+    /// The acoustic link from the sensors to the controller (default: ideal).
+    pub link: LinkSettings,
 }
 
 impl Default for Scenario {
@@ -43,6 +46,7 @@ impl Default for Scenario {
             current_force: [0.0; 3],
             current_moment: 0.0,
             controller: ControllerSettings::default(),
+            link: LinkSettings::default(),
         }
     }
 }
@@ -77,6 +81,7 @@ impl Scenario {
         }
         error::in_range("current_moment", self.current_moment, -1e4, 1e4)?;
         self.dock.validate().map_err(|e| e.within("dock"))?;
+        self.link.validate().map_err(|e| e.within("link"))?;
         self.controller
             .validate()
             .map_err(|e| e.within("controller"))
@@ -105,8 +110,12 @@ impl Scenario {
         }
     }
 
-    /// Run one controller, with the configured feedback or (`exact = true`) the exact state.
+    /// Run one controller, with the configured feedback or (`exact = true`) the exact
+    /// state; through the configured link unless it is ideal.
     pub fn run(&self, kind: ControllerKind, exact: bool) -> Result<Run, Error> {
+        if !self.link.is_ideal() {
+            return self.run_linked(kind, exact);
+        }
         self.validate()?;
         let mut settings = self.controller.clone();
         if exact {
@@ -159,6 +168,77 @@ impl Scenario {
             exact,
             log,
             metrics,
+            link: None,
+        })
+    }
+
+    /// Run one controller behind the link (`crate::link`), even an ideal one: the
+    /// sensor side quantizes (or not, with `exact`) and sends; the controller gets
+    /// the newest delivered state, with its own quantizer off (the state arrives
+    /// quantized), or a lost sample when nothing arrived. Transmissions and bits
+    /// in the metrics are the link's.
+    pub fn run_linked(&self, kind: ControllerKind, exact: bool) -> Result<Run, Error> {
+        self.validate()?;
+        let mut sensor = self.controller.feedback.clone();
+        if exact {
+            sensor.quantize = false;
+        }
+        let mut settings = self.controller.clone();
+        settings.feedback.quantize = false;
+        let mut link = Link::new(self.link.clone(), &sensor).map_err(|e| e.within("link"))?;
+        let x0 = State::from(self.uuv0);
+        let mut ctrl = DockingController::new(kind, &settings, &x0, &self.dock)?;
+        let plant: Uuv = settings.uuv()?;
+        let dt = self.dt();
+        let steps = self.steps();
+        let lost = State::from_element(f64::NAN);
+        let mut log = Vec::with_capacity(steps);
+        let mut x = x0;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let dock = self.dock_state(t);
+            link.send(t, &x, &dock, &ctrl.plan().reference(t));
+            let x_meas = link.receive(t).unwrap_or(lost);
+            let out = ctrl.step(t, &x_meas, &dock);
+            log.push(TickRecord {
+                t,
+                x,
+                x_d: out.x_d,
+                thrust: out.thrust,
+                tau: out.tau,
+                triggered: out.triggered(),
+                local_mode: out.local_mode,
+                x_q: out.x_q,
+            });
+            x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
+        }
+        let t_end = steps as f64 * dt;
+        let feedback = if sensor.quantize {
+            format!("quantized {} via link", sensor.frame.as_str())
+        } else {
+            "exact via link".to_string()
+        };
+        let stats = *link.stats();
+        let metrics = Metrics::compute(
+            &log,
+            &RunFacts {
+                feedback,
+                stats: ctrl.stats(),
+                transmissions: stats.channel_updates,
+                transmitted_bits: stats.bits_sent,
+                dt,
+                u_max: plant.thrusters().u_max(),
+                min_interval: settings.trigger.gamma * settings.nmpc.horizon as f64 * dt,
+                x_end: x,
+                x_d_end: ctrl.plan().reference(t_end),
+            },
+        );
+        Ok(Run {
+            kind,
+            exact,
+            log,
+            metrics,
+            link: Some(stats),
         })
     }
 }
@@ -169,6 +249,8 @@ pub struct Run {
     pub exact: bool,
     pub log: Vec<TickRecord>,
     pub metrics: Metrics,
+    /// Link counters, for a run through the link.
+    pub link: Option<LinkStats>,
 }
 
 impl Run {

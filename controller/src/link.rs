@@ -1,0 +1,666 @@
+//! The acoustic link between the UUV's sensors and the controller (issue #7), for
+//! the scenario runner.
+//!
+//! **Encoder (sensor side).** Every tick the sensor samples the state; the sensor
+//! side runs the quantizer of SPEC §7 (same settings and frame as the controller's
+//! feedback) and forms a message of the channels whose quantized level changed:
+//! `header_bits` (sequence number and channel mask) plus the quantizer's bits for each
+//! changed channel (its level index, sign and half-level bit). Every
+//! `keyframe_interval`-th message carries all eight channels, so a channel whose
+//! update was lost is refreshed even if it stops changing. A message is sent every
+//! tick even when nothing changed (a header-only heartbeat: the receiver can then
+//! tell "no change" from "lost"). With exact feedback each message carries all eight
+//! channels as 64-bit floats.
+//!
+//! **Channel.** A serial channel of `bandwidth` bit/s (0: unlimited): a message of
+//! `b` bits occupies it for `b / bandwidth` s. While it is busy, new samples are
+//! merged into one pending message (newest level per channel, newest timestamp;
+//! the union of the changed channels is sent), which starts as soon as the channel
+//! frees: bandwidth delays and merges updates but never discards them. Each message
+//! is lost as a whole, independently (Bernoulli `p`) or by a Gilbert-Elliott chain
+//! stepped once per message (good/bad states with transition probabilities and a
+//! loss probability per state); a message that is not lost arrives `latency` s
+//! after its transmission ends.
+//!
+//! **Receiver (controller side).** At each tick the receiver applies every message
+//! that has arrived, in order, to its copy of the channel levels, and hands the
+//! controller the newest state (reconstructed from the frame with the dock state and
+//! reference of the newest message's sampling time). A tick at which nothing
+//! arrives is a lost sample: the controller holds (or dead-reckons, see `faults`).
+//!
+//! Randomness is explicit: xoshiro256** seeded through splitmix64 from `seed`, so a
+//! run is deterministic per seed.
+
+use crate::error::{self, ConfigError};
+use crate::feedback::{from_dock_frame, to_dock_frame, DockState, FeedbackSettings, QuantFrame};
+use crate::frames::{state_difference, wrap_angle};
+use crate::model::{State, PSI};
+use crate::quantizer::{Quantizer, CHANNELS};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// splitmix64 (Steele, Lea, Flood 2014): expands a seed into generator state.
+pub fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// xoshiro256** 1.0 (Blackman, Vigna 2018): small, fast, statistically solid; not
+/// cryptographic. All randomness of the link comes from one instance.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rng {
+    s: [u64; 4],
+}
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        let mut sm = seed;
+        Self {
+            s: std::array::from_fn(|_| splitmix64(&mut sm)),
+        }
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
+    }
+
+    /// Uniform in [0, 1), 53 random bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// True with probability `p`.
+    pub fn bernoulli(&mut self, p: f64) -> bool {
+        self.next_f64() < p
+    }
+}
+
+/// How messages are lost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LossModel {
+    /// No loss (default).
+    #[default]
+    None,
+    /// Each message lost independently with probability `p` in [0, 1].
+    Independent { p: f64 },
+    /// Gilbert-Elliott: a two-state Markov chain stepped once per message.
+    GilbertElliott {
+        /// P(good -> bad) per message, in [0, 1].
+        p_good_to_bad: f64,
+        /// P(bad -> good) per message, in [0, 1] (mean burst 1/p_bad_to_good messages).
+        p_bad_to_good: f64,
+        /// Loss probability in the good state, in [0, 1].
+        loss_good: f64,
+        /// Loss probability in the bad state, in [0, 1].
+        loss_bad: f64,
+    },
+}
+
+impl LossModel {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        match *self {
+            LossModel::None => Ok(()),
+            LossModel::Independent { p } => error::in_range("p", p, 0.0, 1.0),
+            LossModel::GilbertElliott {
+                p_good_to_bad,
+                p_bad_to_good,
+                loss_good,
+                loss_bad,
+            } => {
+                error::in_range("p_good_to_bad", p_good_to_bad, 0.0, 1.0)?;
+                error::in_range("p_bad_to_good", p_bad_to_good, 0.0, 1.0)?;
+                error::in_range("loss_good", loss_good, 0.0, 1.0)?;
+                error::in_range("loss_bad", loss_bad, 0.0, 1.0)
+            }
+        }
+    }
+
+    /// Long-run fraction of messages lost.
+    pub fn mean_loss(&self) -> f64 {
+        match *self {
+            LossModel::None => 0.0,
+            LossModel::Independent { p } => p,
+            LossModel::GilbertElliott {
+                p_good_to_bad,
+                p_bad_to_good,
+                loss_good,
+                loss_bad,
+            } => {
+                let total = p_good_to_bad + p_bad_to_good;
+                if total == 0.0 {
+                    return loss_good;
+                }
+                let bad = p_good_to_bad / total;
+                (1.0 - bad) * loss_good + bad * loss_bad
+            }
+        }
+    }
+
+    /// Gilbert-Elliott with loss only in the bad state (the classic Gilbert
+    /// model), mean loss `mean` and mean burst length `burst` messages.
+    pub fn bursty(mean: f64, burst: f64) -> Self {
+        let p_bad_to_good = 1.0 / burst;
+        LossModel::GilbertElliott {
+            p_good_to_bad: p_bad_to_good * mean / (1.0 - mean),
+            p_bad_to_good,
+            loss_good: 0.0,
+            loss_bad: 1.0,
+        }
+    }
+}
+
+/// Settings of the acoustic link (default: the ideal link — no loss, no latency,
+/// unlimited bandwidth — which leaves a run exactly as without a link).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkSettings {
+    /// Seed of the link's random generator (default 1).
+    pub seed: u64,
+    /// Loss model (default none).
+    pub loss: LossModel,
+    /// Delay from the end of a message's transmission to its arrival, s (default 0), in [0, 10].
+    pub latency: f64,
+    /// Channel capacity, bit/s (default 0: unlimited); otherwise in [1, 1e9].
+    pub bandwidth: f64,
+    /// Bits of every message beyond its channel updates: sequence number and the
+    /// 8-bit channel mask (default 16), in [0, 1024].
+    pub header_bits: u32,
+    /// Every this many messages one carries all channels (default 100; 0: never), in [0, 1000000].
+    pub keyframe_interval: u64,
+}
+
+impl Default for LinkSettings {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            loss: LossModel::None,
+            latency: 0.0,
+            bandwidth: 0.0,
+            header_bits: 16,
+            keyframe_interval: 100,
+        }
+    }
+}
+
+impl LinkSettings {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.loss.validate().map_err(|e| e.within("loss"))?;
+        error::in_range("latency", self.latency, 0.0, 10.0)?;
+        if self.bandwidth != 0.0 {
+            error::in_range("bandwidth", self.bandwidth, 1.0, 1e9).map_err(|e| {
+                ConfigError::new(e.field, format!("{} (or 0 for unlimited)", e.message))
+            })?;
+        }
+        if self.header_bits > 1024 {
+            return Err(ConfigError::new(
+                "header_bits",
+                format!("must be an integer in [0, 1024], got {}", self.header_bits),
+            ));
+        }
+        if self.keyframe_interval > 1_000_000 {
+            return Err(ConfigError::new(
+                "keyframe_interval",
+                format!(
+                    "must be an integer in [0, 1000000], got {}",
+                    self.keyframe_interval
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// No loss, no latency, unlimited bandwidth.
+    pub fn is_ideal(&self) -> bool {
+        self.loss.mean_loss() == 0.0 && self.latency == 0.0 && self.bandwidth == 0.0
+    }
+}
+
+/// Counters of a link since construction.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LinkStats {
+    /// Sensor samples offered.
+    pub samples: u64,
+    /// Messages put on the channel.
+    pub messages_sent: u64,
+    /// Messages lost.
+    pub messages_lost: u64,
+    /// Messages that arrived.
+    pub messages_delivered: u64,
+    /// Samples merged into a pending message while the channel was busy.
+    pub samples_merged: u64,
+    /// Channel updates carried by the messages sent.
+    pub channel_updates: u64,
+    /// Bits put on the channel (lost messages included).
+    pub bits_sent: u64,
+    /// Largest and summed age (arrival minus sampling time) of delivered messages, s.
+    pub max_age: f64,
+    pub total_age: f64,
+    /// Controller ticks at which nothing arrived.
+    pub ticks_without_sample: u64,
+}
+
+impl LinkStats {
+    pub fn mean_age(&self) -> f64 {
+        if self.messages_delivered == 0 {
+            0.0
+        } else {
+            self.total_age / self.messages_delivered as f64
+        }
+    }
+}
+
+/// One message: the changed channels' values in the quantizer's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Message {
+    t_sample: f64,
+    mask: u8,
+    values: [f64; CHANNELS],
+    dock: DockState,
+    x_d: State,
+}
+
+/// Encoder, channel and receiver (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct Link {
+    settings: LinkSettings,
+    feedback: FeedbackSettings,
+    quantizer: Quantizer,
+    bits: [u32; CHANNELS],
+    rng: Rng,
+    bad_state: bool,
+    sequence: u64,
+    busy_until: f64,
+    pending: Option<Message>,
+    in_flight: VecDeque<(f64, Message)>,
+    received: [f64; CHANNELS],
+    stats: LinkStats,
+}
+
+/// Arrival times within this of a tick count as at the tick (rounding of k dt).
+const TIME_EPS: f64 = 1e-9;
+
+impl Link {
+    /// `feedback` gives the quantizer, its frame and whether to quantize at all.
+    pub fn new(settings: LinkSettings, feedback: &FeedbackSettings) -> Result<Self, ConfigError> {
+        settings.validate()?;
+        let quantizer = Quantizer::new(feedback.quantizer.clone())?;
+        let bits = if feedback.quantize {
+            quantizer.bits_per_update()
+        } else {
+            [64; CHANNELS]
+        };
+        Ok(Self {
+            rng: Rng::new(settings.seed),
+            settings,
+            feedback: feedback.clone(),
+            quantizer,
+            bits,
+            bad_state: false,
+            sequence: 0,
+            busy_until: f64::NEG_INFINITY,
+            pending: None,
+            in_flight: VecDeque::new(),
+            received: [0.0; CHANNELS],
+            stats: LinkStats::default(),
+        })
+    }
+
+    pub fn settings(&self) -> &LinkSettings {
+        &self.settings
+    }
+
+    pub fn stats(&self) -> &LinkStats {
+        &self.stats
+    }
+
+    /// Bits of the message carrying the channels in `mask`.
+    fn message_bits(&self, mask: u8) -> u64 {
+        let payload: u64 = (0..CHANNELS)
+            .filter(|k| mask & (1 << k) != 0)
+            .map(|k| self.bits[k] as u64)
+            .sum();
+        self.settings.header_bits as u64 + payload
+    }
+
+    /// The sensor samples `x` at `t` (dock state and reference at `t` alongside).
+    pub fn send(&mut self, t: f64, x: &State, dock: &DockState, x_d: &State) {
+        self.stats.samples += 1;
+        self.pump(t);
+        let (mask, values) = self.encode(x, dock, x_d);
+        let keyframe = self.settings.keyframe_interval > 0
+            && self.stats.samples % self.settings.keyframe_interval == 0;
+        let mask = if keyframe { 0xff } else { mask };
+        match &mut self.pending {
+            Some(p) => {
+                self.stats.samples_merged += 1;
+                p.mask |= mask;
+                p.values = values;
+                p.t_sample = t;
+                p.dock = *dock;
+                p.x_d = *x_d;
+            }
+            None => {
+                self.pending = Some(Message {
+                    t_sample: t,
+                    mask,
+                    values,
+                    dock: *dock,
+                    x_d: *x_d,
+                })
+            }
+        }
+        self.pump(t);
+    }
+
+    /// Channel mask of the changed channels and the encoder's current values.
+    fn encode(&mut self, x: &State, dock: &DockState, x_d: &State) -> (u8, [f64; CHANNELS]) {
+        if !self.feedback.quantize {
+            // A non-finite channel is not sent (the sensor has nothing to send).
+            let mask = (0..CHANNELS)
+                .filter(|&k| x[k].is_finite())
+                .fold(0u8, |m, k| m | (1 << k));
+            let values = std::array::from_fn(|k| x[k]);
+            return (mask, values);
+        }
+        let y = match self.feedback.frame {
+            QuantFrame::Absolute => *x,
+            QuantFrame::DockRelative => to_dock_frame(x, dock),
+            QuantFrame::Error => state_difference(x_d, x),
+        };
+        let q = self.quantizer.quantize(&y);
+        let mask = self.quantizer.last_sample().transmitted;
+        (mask, std::array::from_fn(|k| q[k]))
+    }
+
+    /// Start the pending message if the channel is free by `t`.
+    fn pump(&mut self, t: f64) {
+        let Some(msg) = self.pending else { return };
+        if self.busy_until > t + TIME_EPS {
+            return;
+        }
+        self.pending = None;
+        let start = self.busy_until.max(msg.t_sample);
+        let bits = self.message_bits(msg.mask);
+        let duration = if self.settings.bandwidth > 0.0 {
+            bits as f64 / self.settings.bandwidth
+        } else {
+            0.0
+        };
+        self.busy_until = start + duration;
+        self.sequence += 1;
+        self.stats.messages_sent += 1;
+        self.stats.bits_sent += bits;
+        self.stats.channel_updates += msg.mask.count_ones() as u64;
+        if self.lose() {
+            self.stats.messages_lost += 1;
+        } else {
+            let arrival = start + duration + self.settings.latency;
+            self.in_flight.push_back((arrival, msg));
+        }
+    }
+
+    /// Draw the fate of one message (steps the Gilbert-Elliott chain first).
+    fn lose(&mut self) -> bool {
+        match self.settings.loss {
+            LossModel::None => false,
+            LossModel::Independent { p } => self.rng.bernoulli(p),
+            LossModel::GilbertElliott {
+                p_good_to_bad,
+                p_bad_to_good,
+                loss_good,
+                loss_bad,
+            } => {
+                let flip = if self.bad_state {
+                    p_bad_to_good
+                } else {
+                    p_good_to_bad
+                };
+                if self.rng.bernoulli(flip) {
+                    self.bad_state = !self.bad_state;
+                }
+                self.rng
+                    .bernoulli(if self.bad_state { loss_bad } else { loss_good })
+            }
+        }
+    }
+
+    /// The controller's tick at `t`: the newest delivered state, or `None` if
+    /// nothing arrived since the previous tick.
+    pub fn receive(&mut self, t: f64) -> Option<State> {
+        self.pump(t);
+        let mut newest: Option<Message> = None;
+        while let Some(&(arrival, msg)) = self.in_flight.front() {
+            if arrival > t + TIME_EPS {
+                break;
+            }
+            self.in_flight.pop_front();
+            self.stats.messages_delivered += 1;
+            let age = arrival - msg.t_sample;
+            self.stats.max_age = self.stats.max_age.max(age);
+            self.stats.total_age += age;
+            for k in 0..CHANNELS {
+                if msg.mask & (1 << k) != 0 {
+                    self.received[k] = msg.values[k];
+                }
+            }
+            newest = Some(msg);
+        }
+        let Some(msg) = newest else {
+            self.stats.ticks_without_sample += 1;
+            return None;
+        };
+        Some(self.decode(&msg))
+    }
+
+    fn decode(&self, msg: &Message) -> State {
+        let y = State::from_column_slice(&self.received);
+        if !self.feedback.quantize {
+            return y;
+        }
+        match self.feedback.frame {
+            QuantFrame::Absolute => y,
+            QuantFrame::DockRelative => from_dock_frame(&y, &msg.dock),
+            QuantFrame::Error => {
+                let mut x = msg.x_d - y;
+                x[PSI] = wrap_angle(x[PSI]);
+                x
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(k: usize) -> State {
+        let t = k as f64 * 0.01;
+        State::from_column_slice(&[0.5 * t, 0.1 * t, 0.2, 0.3, 0.5, 0.0, 0.0, 0.01])
+    }
+
+    fn link(settings: LinkSettings) -> Link {
+        Link::new(settings, &FeedbackSettings::default()).unwrap()
+    }
+
+    fn drive(l: &mut Link, n: usize) -> Vec<Option<State>> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                l.send(t, &ramp(k), &DockState::default(), &State::zeros());
+                l.receive(t)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn reference_outputs_of_the_generators() {
+        // splitmix64 from 1234567 (Vigna's reference C code).
+        let mut s = 1234567u64;
+        assert_eq!(splitmix64(&mut s), 6457827717110365317);
+        assert_eq!(splitmix64(&mut s), 3203168211198807973);
+        let mut r = Rng::new(42);
+        let mean = (0..100_000).map(|_| r.next_f64()).sum::<f64>() / 1e5;
+        assert!((mean - 0.5).abs() < 0.005, "{mean}");
+        assert_eq!(Rng::new(7), Rng::new(7));
+    }
+
+    #[test]
+    fn ideal_link_delivers_the_quantized_state_at_once() {
+        let mut l = link(LinkSettings::default());
+        let mut q = Quantizer::default();
+        for (k, got) in drive(&mut l, 300).into_iter().enumerate() {
+            assert_eq!(got, Some(q.quantize(&ramp(k))), "tick {k}");
+        }
+        let s = l.stats();
+        assert_eq!(
+            (s.messages_sent, s.messages_delivered, s.messages_lost),
+            (300, 300, 0)
+        );
+        // Bits: a header per message, the quantizer's bits per update, and the
+        // keyframes (ticks 100, 200, 300 count samples 100, 200, 300).
+        let per = l.bits;
+        let updates: u64 = q.stats().bits;
+        assert!(
+            s.bits_sent >= 300 * 16 + updates,
+            "{} {}",
+            s.bits_sent,
+            updates
+        );
+        assert!(s.bits_sent <= 300 * 16 + updates + 3 * per.iter().sum::<u32>() as u64);
+    }
+
+    #[test]
+    fn latency_delays_every_sample() {
+        let mut l = link(LinkSettings {
+            latency: 0.2,
+            ..Default::default()
+        });
+        let mut q = Quantizer::default();
+        let expected: Vec<State> = (0..300).map(|k| q.quantize(&ramp(k))).collect();
+        let got = drive(&mut l, 300);
+        assert!(got[..20].iter().all(Option::is_none));
+        for k in 20..300 {
+            assert_eq!(got[k], Some(expected[k - 20]), "tick {k}");
+        }
+        assert!((l.stats().max_age - 0.2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn independent_loss_rate_and_determinism() {
+        let set = LinkSettings {
+            loss: LossModel::Independent { p: 0.3 },
+            seed: 9,
+            ..Default::default()
+        };
+        let mut a = link(set.clone());
+        let ra = drive(&mut a, 20_000);
+        let lost = ra.iter().filter(|r| r.is_none()).count() as f64 / 20_000.0;
+        assert!((lost - 0.3).abs() < 0.015, "{lost}");
+        let mut b = link(set.clone());
+        assert_eq!(drive(&mut b, 20_000), ra);
+        let mut c = link(LinkSettings { seed: 10, ..set });
+        assert_ne!(drive(&mut c, 20_000), ra);
+    }
+
+    #[test]
+    fn gilbert_elliott_losses_come_in_bursts() {
+        let loss = LossModel::bursty(0.1, 50.0);
+        assert!((loss.mean_loss() - 0.1).abs() < 1e-12);
+        let mut l = link(LinkSettings {
+            loss,
+            ..Default::default()
+        });
+        let r = drive(&mut l, 200_000);
+        let lost: Vec<bool> = r.iter().map(Option::is_none).collect();
+        let rate = lost.iter().filter(|&&x| x).count() as f64 / lost.len() as f64;
+        assert!((rate - 0.1).abs() < 0.02, "{rate}");
+        let bursts = lost.windows(2).filter(|w| !w[0] && w[1]).count() as f64;
+        let mean_burst = rate * lost.len() as f64 / bursts;
+        assert!((mean_burst - 50.0).abs() < 8.0, "{mean_burst}");
+    }
+
+    #[test]
+    fn bandwidth_merges_updates_and_delays_them() {
+        // A full keyframe-sized message is a few hundred bits; 2000 bit/s carries
+        // fewer than the 100 messages a second offered.
+        let mut l = link(LinkSettings {
+            bandwidth: 2000.0,
+            ..Default::default()
+        });
+        let got = drive(&mut l, 1000);
+        let s = *l.stats();
+        assert!(
+            s.bits_sent as f64 <= 2000.0 * 10.0 + 200.0,
+            "{}",
+            s.bits_sent
+        );
+        assert!(s.samples_merged > 0 && s.messages_sent < 1000);
+        assert!(s.max_age > 0.0);
+        // Whatever arrives is the encoder's state at some earlier tick.
+        let mut q = Quantizer::default();
+        let expected: Vec<State> = (0..1000).map(|k| q.quantize(&ramp(k))).collect();
+        for (k, g) in got.iter().enumerate() {
+            if let Some(x) = g {
+                assert!(expected[..=k].contains(x), "tick {k}: {x:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn lost_update_is_refreshed_by_a_keyframe() {
+        // Every message lost until tick 50, then none: the channels that stopped
+        // changing (z, psi, u) come back with the keyframe, the 100th sample.
+        let mut l = link(LinkSettings {
+            loss: LossModel::Independent { p: 1.0 },
+            ..Default::default()
+        });
+        drive(&mut l, 50);
+        l.settings.loss = LossModel::None;
+        let mut last = None;
+        for k in 50..99 {
+            let t = k as f64 * 0.01;
+            l.send(t, &ramp(k), &DockState::default(), &State::zeros());
+            last = l.receive(t);
+        }
+        let x = last.unwrap();
+        assert_eq!(x[2], 0.0, "z was only sent in the lost first message");
+        let t = 0.99;
+        l.send(t, &ramp(99), &DockState::default(), &State::zeros());
+        let x = l.receive(t).unwrap();
+        assert!((x[2] - 0.2).abs() < 1e-3, "{x:?}");
+    }
+
+    #[test]
+    fn bad_settings_name_the_field() {
+        let bad = |s: LinkSettings| s.validate().unwrap_err().to_string();
+        let e = bad(LinkSettings {
+            loss: LossModel::Independent { p: 1.5 },
+            ..Default::default()
+        });
+        assert!(e.contains("loss.p") && e.contains("[0, 1]"), "{e}");
+        let e = bad(LinkSettings {
+            latency: -0.1,
+            ..Default::default()
+        });
+        assert!(e.contains("latency"), "{e}");
+        let e = bad(LinkSettings {
+            bandwidth: 0.5,
+            ..Default::default()
+        });
+        assert!(e.contains("bandwidth") && e.contains("unlimited"), "{e}");
+        assert!(LinkSettings::default().is_ideal());
+    }
+}
