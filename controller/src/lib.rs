@@ -9,6 +9,8 @@ pub mod bsc;
 pub mod config;
 pub mod docking;
 pub mod error;
+#[cfg(test)]
+mod fault_tests;
 pub mod faults;
 pub mod feedback;
 pub mod frames;
@@ -20,6 +22,7 @@ pub mod nmpc;
 pub mod paper;
 pub mod planner;
 pub mod quantizer;
+pub mod reliability;
 pub mod scenario;
 pub mod thrusters;
 pub mod trigger;

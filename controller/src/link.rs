@@ -27,6 +27,11 @@
 //! controller the newest state (reconstructed from the frame with the dock state and
 //! reference of the newest message's sampling time). A tick at which nothing
 //! arrives is a lost sample: the controller holds (or dead-reckons, see `faults`).
+//! A delivered state is `age` old (arrival tick minus sampling time, which the
+//! message's sequence number gives); with `compensate_latency` the controller side
+//! rolls it forward over that age on the nominal model under the thrusts it applied
+//! meanwhile ([`predict_forward`]), the usual remedy for a known transport delay;
+//! without it the controller acts on the stale state as if it were current.
 //!
 //! Randomness is explicit: xoshiro256** seeded through splitmix64 from `seed`, so a
 //! run is deterministic per seed.
@@ -34,8 +39,9 @@
 use crate::error::{self, ConfigError};
 use crate::feedback::{from_dock_frame, to_dock_frame, DockState, FeedbackSettings, QuantFrame};
 use crate::frames::{state_difference, wrap_angle};
-use crate::model::{State, PSI};
+use crate::model::{State, Uuv, PSI};
 use crate::quantizer::{Quantizer, CHANNELS};
+use crate::thrusters::{Thrust, Wrench};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -180,6 +186,8 @@ pub struct LinkSettings {
     pub header_bits: u32,
     /// Every this many messages one carries all channels (default 100; 0: never), in [0, 1000000].
     pub keyframe_interval: u64,
+    /// Roll each delivered state forward over its age (default true).
+    pub compensate_latency: bool,
 }
 
 impl Default for LinkSettings {
@@ -191,6 +199,7 @@ impl Default for LinkSettings {
             bandwidth: 0.0,
             header_bits: 16,
             keyframe_interval: 100,
+            compensate_latency: true,
         }
     }
 }
@@ -260,6 +269,32 @@ impl LinkStats {
             self.total_age / self.messages_delivered as f64
         }
     }
+}
+
+/// What the receiver hands the controller at a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Delivered {
+    /// The newest state known (quantized unless the feedback is exact).
+    pub x: State,
+    /// When it was sampled.
+    pub t_sample: f64,
+}
+
+/// Roll `x`, sampled at tick `k_sample`, forward to tick `k_now` on the nominal
+/// model under `thrusts[k]`, the thrust applied over tick k (latency compensation).
+pub fn predict_forward(
+    model: &Uuv,
+    x: &State,
+    thrusts: &[Thrust],
+    k_sample: usize,
+    k_now: usize,
+    dt: f64,
+) -> State {
+    let mut x = *x;
+    for u in &thrusts[k_sample.min(k_now)..k_now] {
+        x = model.rk4(&x, u, &Wrench::zeros(), dt);
+    }
+    x
 }
 
 /// One message: the changed channels' values in the quantizer's frame.
@@ -437,9 +472,9 @@ impl Link {
         }
     }
 
-    /// The controller's tick at `t`: the newest delivered state, or `None` if
-    /// nothing arrived since the previous tick.
-    pub fn receive(&mut self, t: f64) -> Option<State> {
+    /// The controller's tick at `t`: the newest delivered state and its sampling
+    /// time, or `None` if nothing arrived since the previous tick.
+    pub fn receive(&mut self, t: f64) -> Option<Delivered> {
         self.pump(t);
         let mut newest: Option<Message> = None;
         while let Some(&(arrival, msg)) = self.in_flight.front() {
@@ -462,7 +497,10 @@ impl Link {
             self.stats.ticks_without_sample += 1;
             return None;
         };
-        Some(self.decode(&msg))
+        Some(Delivered {
+            x: self.decode(&msg),
+            t_sample: msg.t_sample,
+        })
     }
 
     fn decode(&self, msg: &Message) -> State {
@@ -500,7 +538,7 @@ mod tests {
             .map(|k| {
                 let t = k as f64 * 0.01;
                 l.send(t, &ramp(k), &DockState::default(), &State::zeros());
-                l.receive(t)
+                l.receive(t).map(|d| d.x)
             })
             .collect()
     }
@@ -633,13 +671,13 @@ mod tests {
         for k in 50..99 {
             let t = k as f64 * 0.01;
             l.send(t, &ramp(k), &DockState::default(), &State::zeros());
-            last = l.receive(t);
+            last = l.receive(t).map(|d| d.x);
         }
         let x = last.unwrap();
         assert_eq!(x[2], 0.0, "z was only sent in the lost first message");
         let t = 0.99;
         l.send(t, &ramp(99), &DockState::default(), &State::zeros());
-        let x = l.receive(t).unwrap();
+        let x = l.receive(t).unwrap().x;
         assert!((x[2] - 0.2).abs() < 1e-3, "{x:?}");
     }
 

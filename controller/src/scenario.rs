@@ -6,7 +6,7 @@ use crate::docking::{ControllerKind, ControllerSettings, DockingController};
 use crate::error::{self, ConfigError, Error};
 use crate::feedback::DockState;
 use crate::frames::ned_to_body;
-use crate::link::{Link, LinkSettings, LinkStats};
+use crate::link::{predict_forward, Link, LinkSettings, LinkStats};
 use crate::metrics::{Metrics, RunFacts, TickRecord};
 use crate::model::{State, Uuv};
 use crate::planner::DockMotion;
@@ -20,9 +20,10 @@ use serde::{Deserialize, Serialize};
 pub struct Scenario {
     /// Case number reported in summaries (1: no disturbance, 2: current) (default 1).
     pub case: u8,
-    /// Simulated time, s (default 20).
+    /// Simulated time, s (default 20), in [0.01, 86400] and at most `MAX_STEPS` ticks.
     pub duration: f64,
-    /// UUV initial state `[x, y, z, psi, u, v, w, r]` (default 0).
+    /// UUV initial state `[x, y, z, psi, u, v, w, r]` (default 0); positions within 1e4 m,
+    /// heading within 100 rad, velocities within 10 m/s and 10 rad/s.
     pub uuv0: [f64; 8],
     /// Motion of the dock origin O (default: pose [8, 4, 3, pi/3], body velocity [0.5, 0]).
     pub dock: DockMotion,
@@ -35,6 +36,9 @@ pub struct Scenario {
     /// The acoustic link from the sensors to the controller (default: ideal).
     pub link: LinkSettings,
 }
+
+/// Longest run accepted, in ticks (one simulated hour at 100 Hz is 360,000).
+pub const MAX_STEPS: usize = 1_000_000;
 
 impl Default for Scenario {
     fn default() -> Self {
@@ -73,8 +77,23 @@ impl Scenario {
             ));
         }
         error::in_range("duration", self.duration, 0.01, 86_400.0)?;
-        for (i, &v) in self.uuv0.iter().enumerate() {
-            error::finite(&format!("uuv0[{i}]"), v)?;
+        let steps = self.duration / self.dt();
+        if steps > MAX_STEPS as f64 {
+            return Err(ConfigError::new(
+                "duration",
+                format!(
+                    "{} s at controller.nmpc.dt = {} s is {steps:.0} steps; at most {MAX_STEPS} \
+                     (the run keeps a log of every tick)",
+                    self.duration,
+                    self.dt()
+                ),
+            ));
+        }
+        // Positions within 10 km, headings within the quantizer's 100 rad, speeds
+        // within its 10 m/s and 10 rad/s.
+        let bounds = [1e4, 1e4, 1e4, 100.0, 10.0, 10.0, 10.0, 10.0];
+        for (i, (&v, &b)) in self.uuv0.iter().zip(&bounds).enumerate() {
+            error::in_range(&format!("uuv0[{i}]"), v, -b, b)?;
         }
         for (i, &v) in self.current_force.iter().enumerate() {
             error::in_range(&format!("current_force[{i}]"), v, -1e4, 1e4)?;
@@ -192,14 +211,25 @@ impl Scenario {
         let dt = self.dt();
         let steps = self.steps();
         let lost = State::from_element(f64::NAN);
+        // The controller's own model and thrust history, for latency compensation.
+        let nominal = settings.uuv()?;
+        let mut thrusts = Vec::with_capacity(steps);
         let mut log = Vec::with_capacity(steps);
         let mut x = x0;
         for k in 0..steps {
             let t = k as f64 * dt;
             let dock = self.dock_state(t);
             link.send(t, &x, &dock, &ctrl.plan().reference(t));
-            let x_meas = link.receive(t).unwrap_or(lost);
+            let x_meas = match link.receive(t) {
+                None => lost,
+                Some(d) if self.link.compensate_latency => {
+                    let k_sample = (d.t_sample / dt).round() as usize;
+                    predict_forward(&nominal, &d.x, &thrusts, k_sample, k, dt)
+                }
+                Some(d) => d.x,
+            };
             let out = ctrl.step(t, &x_meas, &dock);
+            thrusts.push(out.thrust);
             log.push(TickRecord {
                 t,
                 x,

@@ -1,5 +1,5 @@
-//! The `etqmpc` binary's handling of bad scenario files: exit non-zero, name the
-//! field, write nothing to --out.
+//! The `etqmpc` binary's handling of bad flags and scenario files: exit non-zero,
+//! name the flag or field and the allowed range, write nothing to --out.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -44,6 +44,37 @@ fn bad_scenario_files_fail_naming_the_field() {
             r#"{"controller": {"nmpc": {"horizon": 0}}}"#,
             "controller.nmpc.horizon",
         ),
+        ("latency.toml", "[link]\nlatency = -1.0\n", "link.latency"),
+        (
+            "loss.toml",
+            "[link.loss]\nmodel = \"independent\"\np = 2.0\n",
+            "link.loss.p",
+        ),
+        (
+            "model.toml",
+            "[link.loss]\nmodel = \"gilbert\"\n",
+            "gilbert",
+        ),
+        (
+            "ge.json",
+            r#"{"link": {"loss": {"model": "gilbert_elliott", "p_good_to_bad": 0.1,
+                "p_bad_to_good": 1.5, "loss_good": 0, "loss_bad": 1}}}"#,
+            "link.loss.p_bad_to_good",
+        ),
+        ("bw.toml", "[link]\nbandwidth = 0.5\n", "link.bandwidth"),
+        (
+            "meas.toml",
+            "[controller.measurement]\nmax_speed = 0.0\n",
+            "controller.measurement.max_speed",
+        ),
+        (
+            "reacq.toml",
+            "[controller.measurement]\nreacquire_after = 0\n",
+            "controller.measurement.reacquire_after",
+        ),
+        ("uuv0.toml", "uuv0 = [0, 0, 0, 0, 50, 0, 0, 0]\n", "uuv0[4]"),
+        ("dock.toml", "[dock]\nu = 40.0\n", "dock.u"),
+        ("steps.toml", "duration = 80000.0\n", "duration"),
         (
             "weight.toml",
             "[controller.nmpc]\nq = [1e3, 2e3, 1e3, 0.0, 1e2, 1e2, 1e2, 1e2]\n",
@@ -65,4 +96,135 @@ fn good_file_runs_and_writes() {
     let (ok, err, wrote) = dock_with("ok.toml", "duration = 0.5\n");
     assert!(ok, "{err}");
     assert!(wrote);
+}
+
+/// Run the binary with `args` and a fresh --out; (success, stderr, the --out path).
+fn etqmpc(name: &str, args: &[&str]) -> (bool, String, PathBuf) {
+    let out = tmp(name).join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_etqmpc"))
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        out,
+    )
+}
+
+#[test]
+fn bad_flags_fail_naming_the_flag_and_range() {
+    for (i, (args, needle)) in [
+        (
+            &["reliability", "--seeds", "0"][..],
+            "--seeds must be an integer in [1, 100000]",
+        ),
+        (
+            &["reliability", "--seeds", "many"],
+            "--seeds must be an integer",
+        ),
+        (
+            &["reliability", "--first-seed", "-1"],
+            "--first-seed must be an integer",
+        ),
+        (
+            &["reliability", "--loss", "0.1,1.5"],
+            "--loss entries must be numbers in [0, 1]",
+        ),
+        (&["reliability", "--loss", "0.1,,0.3"], "--loss entries"),
+        (
+            &["reliability", "--latency", "-0.2"],
+            "--latency entries must be numbers in [0, 10]",
+        ),
+        (&["reliability", "--latency", "nan"], "--latency entries"),
+        (
+            &["reliability", "--burst", "0.1"],
+            "--burst must be MEAN:LENGTH",
+        ),
+        (
+            &["reliability", "--burst", "1.2:50"],
+            "--burst must be MEAN:LENGTH",
+        ),
+        (
+            &["reliability", "--burst", "0.1:0.5"],
+            "LENGTH in [1, 100000]",
+        ),
+        (
+            &["reliability", "--bandwidth", "0"],
+            "--bandwidth entries must be numbers in [1,",
+        ),
+        (
+            &["reliability", "--controllers", "etqmpc,lqr"],
+            "--controllers entries",
+        ),
+        (&["reliability", "--sigma", "0.1"], "unknown option --sigma"),
+        (&["reliability", "--case", "3"], "--case must be 1 or 2"),
+        (&["dock", "--case", "0"], "--case must be 1 or 2"),
+        (
+            &["dock", "--frame", "body"],
+            "--frame must be absolute, dock_relative or error",
+        ),
+        (
+            &["dock", "--controller", "pid"],
+            "--controller must be etqmpc, mpc, bsc or all",
+        ),
+        (&["dock", "--config", "/nonexistent/x.toml"], "cannot read"),
+        (
+            &["sweep", "--sigma", "0.1,-1"],
+            "--sigma entries must be numbers > 0",
+        ),
+        (
+            &["dock", "--case", "1", "--case", "2"],
+            "--case given twice",
+        ),
+        (&["dock", "stray"], "unexpected argument `stray`"),
+        (&["dock", "--exact", "--case"], "--case needs a value"),
+        (&["dock", "--seeds", "3"], "unknown option --seeds for `dock`"),
+        (&["launch"], "unknown command `launch`"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (ok, err, out) = etqmpc(&format!("flag{i}"), args);
+        assert!(!ok, "{args:?} was accepted");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?}: --out was written");
+    }
+}
+
+#[test]
+fn a_small_reliability_table_runs_and_writes() {
+    let dir = tmp("rel-ok");
+    let cfg = dir.join("short.toml");
+    std::fs::write(&cfg, "case = 2\nduration = 0.3\n").unwrap();
+    let (ok, err, out) = etqmpc(
+        "rel-run",
+        &[
+            "reliability",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--seeds",
+            "2",
+            "--loss",
+            "0,0.5",
+            "--latency",
+            "0",
+            "--burst",
+            "none",
+            "--bandwidth",
+            "5400",
+            "--controllers",
+            "etqmpc",
+        ],
+    );
+    assert!(ok, "{err}");
+    let text = std::fs::read_to_string(out.join("reliability.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let cells = v["cells"].as_array().unwrap();
+    // loss 0 (deterministic: one run), loss 50 % (two seeds), bandwidth 5400 (one run).
+    let runs: Vec<u64> = cells.iter().map(|c| c["runs"].as_u64().unwrap()).collect();
+    assert_eq!(runs, [1, 2, 1]);
+    assert!(cells[1]["lost_fraction_mean"].as_f64().unwrap() > 0.2);
 }

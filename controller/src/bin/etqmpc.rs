@@ -6,15 +6,20 @@
 //!              [--frame absolute|dock_relative|error] [--exact] --out DIR
 //! etqmpc sweep --case 1|2 --sigma 0.001,0.002,... [--config FILE] --out DIR
 //! etqmpc study --case 1|2 [--config FILE] --out DIR
+//! etqmpc reliability [--case 1|2] [--seeds N] [--first-seed S] [--controllers etqmpc,mpc]
+//!              [--loss P1,P2,...] [--latency L1,L2,...] [--burst MEAN:LENGTH|none]
+//!              [--bandwidth B1,B2,...|none] [--config FILE] --out DIR
 //! ```
 
 use controller::config::load_scenario;
 use controller::docking::ControllerKind;
 use controller::feedback::QuantFrame;
+use controller::link::LinkSettings;
 use controller::metrics::Metrics;
 use controller::model::STATE_NAMES;
 use controller::paper;
 use controller::planner::DockingPlan;
+use controller::reliability::LinkCase;
 use controller::scenario::{parallel_map, Run, Scenario};
 use controller::trigger::TriggerWeight;
 use serde_json::{json, Value};
@@ -27,7 +32,12 @@ const USAGE: &str = "usage:
   etqmpc dock  --case 1|2 [--controller etqmpc|mpc|bsc|all] [--config FILE]
                [--frame absolute|dock_relative|error] [--exact] --out DIR
   etqmpc sweep --case 1|2 --sigma S1,S2,... [--config FILE] --out DIR
-  etqmpc study --case 1|2 [--config FILE] --out DIR";
+  etqmpc study --case 1|2 [--config FILE] --out DIR
+  etqmpc reliability [--case 1|2] [--seeds N] [--first-seed S] [--controllers etqmpc,mpc]
+               [--loss P1,P2,...] [--latency L1,L2,...] [--burst MEAN:LENGTH|none]
+               [--bandwidth B1,B2,...|none] [--config FILE] --out DIR
+    (defaults: case 2, 100 seeds from 1, loss 0,0.1,0.3 x latency 0,0.2,0.5,
+     burst 0.1:50, bandwidth 14000,5400)";
 
 /// Parsed command line: the subcommand and its `--flag value` options.
 struct Args {
@@ -50,8 +60,13 @@ fn parse_args() -> Result<Args, String> {
             flags.push(name);
             continue;
         }
-        let value = it.next().ok_or_else(|| format!("--{name} needs a value"))?;
-        options.insert(name, value);
+        let value = it
+            .next()
+            .filter(|v| !v.starts_with("--"))
+            .ok_or_else(|| format!("--{name} needs a value"))?;
+        if options.insert(name.clone(), value).is_some() {
+            return Err(format!("--{name} given twice"));
+        }
     }
     Ok(Args {
         command,
@@ -133,6 +148,7 @@ fn main() -> ExitCode {
         "dock" => cmd_dock(&args),
         "sweep" => cmd_sweep(&args),
         "study" => cmd_study(&args),
+        "reliability" => cmd_reliability(&args),
         "-h" | "--help" | "help" => {
             println!("{USAGE}");
             Ok(())
@@ -450,5 +466,200 @@ fn cmd_study(args: &Args) -> Result<(), String> {
         &json!({"case": base.case, "rows": rows}),
     )?;
     println!("wrote {}", out.join("study.json").display());
+    Ok(())
+}
+
+/// A comma-separated list of numbers, each in `[lo, hi]`, naming the flag.
+fn parse_list(flag: &str, text: &str, lo: f64, hi: f64) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && (lo..=hi).contains(x))
+                .ok_or_else(|| {
+                    format!("--{flag} entries must be numbers in [{lo}, {hi}], got `{v}`")
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() > 100 {
+        return Err(format!(
+            "--{flag} takes at most 100 entries, got {}",
+            v.len()
+        ));
+    }
+    Ok(v)
+}
+
+/// An integer option in `[lo, hi]`, or `default` when absent.
+fn int_option(args: &Args, flag: &str, default: u64, lo: u64, hi: u64) -> Result<u64, String> {
+    match args.options.get(flag) {
+        None => Ok(default),
+        Some(v) => v
+            .parse::<u64>()
+            .ok()
+            .filter(|n| (lo..=hi).contains(n))
+            .ok_or_else(|| format!("--{flag} must be an integer in [{lo}, {hi}], got `{v}`")),
+    }
+}
+
+fn parse_burst(text: &str) -> Result<Option<(f64, f64)>, String> {
+    if text == "none" {
+        return Ok(None);
+    }
+    let err = || {
+        format!(
+            "--burst must be MEAN:LENGTH with MEAN in (0, 1) (mean loss) and LENGTH in \
+             [1, 100000] (mean burst, messages), or none; got `{text}`"
+        )
+    };
+    let (m, l) = text.split_once(':').ok_or_else(err)?;
+    let mean: f64 = m.trim().parse().map_err(|_| err())?;
+    let length: f64 = l.trim().parse().map_err(|_| err())?;
+    if !(mean > 0.0 && mean < 1.0 && (1.0..=1e5).contains(&length)) {
+        return Err(err());
+    }
+    Ok(Some((mean, length)))
+}
+
+fn parse_controllers(text: &str) -> Result<Vec<ControllerKind>, String> {
+    text.split(',')
+        .map(|c| {
+            ControllerKind::parse(c.trim()).ok_or_else(|| {
+                format!("--controllers entries must be etqmpc, mpc or bsc, got `{c}`")
+            })
+        })
+        .collect()
+}
+
+/// Monte Carlo over link settings and seeds (issue #7).
+fn cmd_reliability(args: &Args) -> Result<(), String> {
+    use controller::reliability::{
+        default_cases, monte_carlo, DOCK_POSITION_TOL, DOCK_VELOCITY_TOL,
+    };
+    args.check_known(&[
+        "case",
+        "config",
+        "seeds",
+        "first-seed",
+        "controllers",
+        "loss",
+        "latency",
+        "burst",
+        "bandwidth",
+        "out",
+    ])?;
+    let mut base = if args.options.contains_key("case") || args.options.contains_key("config") {
+        args.scenario()?
+    } else {
+        Scenario::case(2).map_err(|e| e.to_string())?
+    };
+    let out = args.out_dir()?;
+    let seeds = int_option(args, "seeds", 100, 1, 100_000)?;
+    let seed0 = int_option(args, "first-seed", 1, 0, u64::MAX / 2)?;
+    let kinds = parse_controllers(
+        args.options
+            .get("controllers")
+            .map_or("etqmpc,mpc", String::as_str),
+    )?;
+    let losses = parse_list(
+        "loss",
+        args.options.get("loss").map_or("0,0.1,0.3", String::as_str),
+        0.0,
+        1.0,
+    )?;
+    let latencies = parse_list(
+        "latency",
+        args.options
+            .get("latency")
+            .map_or("0,0.2,0.5", String::as_str),
+        0.0,
+        10.0,
+    )?;
+    let burst = parse_burst(args.options.get("burst").map_or("0.1:50", String::as_str))?;
+    let bandwidths = match args.options.get("bandwidth").map(String::as_str) {
+        Some("none") => Vec::new(),
+        b => parse_list("bandwidth", b.unwrap_or("14000,5400"), 1.0, 1e9)?,
+    };
+    // The file's link settings (header, keyframes, compensation) apply to every row.
+    let template = base.link.clone();
+    let mut cases = default_cases(&losses, &latencies, burst, &bandwidths);
+    for c in &mut cases {
+        let LinkCase { link, .. } = c;
+        *link = LinkSettings {
+            loss: link.loss,
+            latency: link.latency,
+            bandwidth: link.bandwidth,
+            ..template.clone()
+        };
+        link.validate().map_err(|e| e.within("link").to_string())?;
+    }
+    base.link = template;
+    let runs: u64 = cases
+        .iter()
+        .map(|c| if c.deterministic() { 1 } else { seeds })
+        .sum::<u64>()
+        * kinds.len() as u64;
+    println!(
+        "reliability: Case {}, {} link settings x {} controller(s), {} seed(s) each (1 for \
+         a setting without randomness): {runs} runs ...",
+        base.case,
+        cases.len(),
+        kinds.len(),
+        seeds
+    );
+    let started = std::time::Instant::now();
+    let cells = monte_carlo(&base, &cases, &kinds, seed0, seeds).map_err(|e| e.to_string())?;
+    let wall = started.elapsed().as_secs_f64();
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    write_json(
+        &out.join("reliability.json"),
+        &json!({
+            "case": base.case,
+            "seeds": seeds,
+            "first_seed": seed0,
+            "success": format!(
+                "final position error < {DOCK_POSITION_TOL} m and velocity error < \
+                 {DOCK_VELOCITY_TOL} m/s at t = {} s, thrust finite and within bounds",
+                base.duration
+            ),
+            "wall_seconds": wall,
+            "cases": cases,
+            "cells": cells,
+        }),
+    )?;
+    println!(
+        "\n{:<44}{:>8}{:>6}{:>9}{:>11}{:>11}{:>11}{:>9}{:>9}{:>7}",
+        "link",
+        "ctrl",
+        "runs",
+        "docked",
+        "pos med",
+        "pos p95",
+        "vel med",
+        "bits/s",
+        "solves",
+        "s/run"
+    );
+    for c in &cells {
+        println!(
+            "{:<44}{:>8}{:>6}{:>8.0}%{:>9.1}mm{:>9.1}mm{:>7.1}cm/s{:>9.0}{:>9.0}{:>7.1}",
+            c.case,
+            c.controller,
+            c.runs,
+            c.success_rate * 100.0,
+            c.position_error_median * 1e3,
+            c.position_error_p95 * 1e3,
+            c.velocity_error_median * 1e2,
+            c.bits_per_second_mean,
+            c.solves_mean,
+            c.seconds_per_run
+        );
+    }
+    println!(
+        "wall {wall:.0} s; wrote {}",
+        out.join("reliability.json").display()
+    );
     Ok(())
 }

@@ -37,11 +37,12 @@ pub const MIN_DEGREE: usize = 7;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DockMotion {
-    /// Pose `[x, y, z, psi]` of `O` at `t = 0`, NED m and rad (default `[8, 4, 3, pi/3]`).
+    /// Pose `[x, y, z, psi]` of `O` at `t = 0`, NED m and rad (default `[8, 4, 3, pi/3]`);
+    /// |x|, |y|, |z| <= 1e4, |psi| <= 100.
     pub pose0: [f64; 4],
-    /// Body surge velocity of the HOV, m/s (default 0.5).
+    /// Body surge velocity of the HOV, m/s (default 0.5), in [-10, 10].
     pub u: f64,
-    /// Body sway velocity of the HOV, m/s (default 0).
+    /// Body sway velocity of the HOV, m/s (default 0), in [-10, 10].
     pub v: f64,
 }
 
@@ -57,11 +58,12 @@ impl Default for DockMotion {
 
 impl DockMotion {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        for (i, &p) in self.pose0.iter().enumerate() {
-            error::finite(&format!("pose0[{i}]"), p)?;
+        let bounds = [1e4, 1e4, 1e4, 100.0];
+        for (i, (&p, &b)) in self.pose0.iter().zip(&bounds).enumerate() {
+            error::in_range(&format!("pose0[{i}]"), p, -b, b)?;
         }
-        error::finite("u", self.u)?;
-        error::finite("v", self.v)
+        error::in_range("u", self.u, -10.0, 10.0)?;
+        error::in_range("v", self.v, -10.0, 10.0)
     }
 
     /// NED velocity of `O`: `R(psi_m) [u, v, 0]`, m/s.
