@@ -181,7 +181,10 @@ fn bad_flags_fail_naming_the_flag_and_range() {
         ),
         (&["dock", "stray"], "unexpected argument `stray`"),
         (&["dock", "--exact", "--case"], "--case needs a value"),
-        (&["dock", "--seeds", "3"], "unknown option --seeds for `dock`"),
+        (
+            &["dock", "--seeds", "3"],
+            "unknown option --seeds for `dock`",
+        ),
         (&["launch"], "unknown command `launch`"),
     ]
     .into_iter()
