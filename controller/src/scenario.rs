@@ -6,6 +6,7 @@ use crate::docking::{ControllerKind, ControllerSettings, DockingController};
 use crate::error::{self, ConfigError, Error};
 use crate::feedback::DockState;
 use crate::frames::ned_to_body;
+use crate::link::{predict_forward, Link, LinkSettings, LinkStats};
 use crate::metrics::{Metrics, RunFacts, TickRecord};
 use crate::model::{State, Uuv};
 use crate::planner::DockMotion;
@@ -19,9 +20,10 @@ use serde::{Deserialize, Serialize};
 pub struct Scenario {
     /// Case number reported in summaries (1: no disturbance, 2: current) (default 1).
     pub case: u8,
-    /// Simulated time, s (default 20).
+    /// Simulated time, s (default 20), in [0.01, 86400] and at most `MAX_STEPS` ticks.
     pub duration: f64,
-    /// UUV initial state `[x, y, z, psi, u, v, w, r]` (default 0).
+    /// UUV initial state `[x, y, z, psi, u, v, w, r]` (default 0); positions within 1e4 m,
+    /// heading within 100 rad, velocities within 10 m/s and 10 rad/s.
     pub uuv0: [f64; 8],
     /// Motion of the dock origin O (default: pose [8, 4, 3, pi/3], body velocity [0.5, 0]).
     pub dock: DockMotion,
@@ -31,7 +33,12 @@ pub struct Scenario {
     pub current_moment: f64,
     /// Controller settings (defaults: the paper's).
     pub controller: ControllerSettings,
+    /// The acoustic link from the sensors to the controller (default: ideal).
+    pub link: LinkSettings,
 }
+
+/// Longest run accepted, in ticks (one simulated hour at 100 Hz is 360,000).
+pub const MAX_STEPS: usize = 1_000_000;
 
 impl Default for Scenario {
     fn default() -> Self {
@@ -43,6 +50,7 @@ impl Default for Scenario {
             current_force: [0.0; 3],
             current_moment: 0.0,
             controller: ControllerSettings::default(),
+            link: LinkSettings::default(),
         }
     }
 }
@@ -69,14 +77,30 @@ impl Scenario {
             ));
         }
         error::in_range("duration", self.duration, 0.01, 86_400.0)?;
-        for (i, &v) in self.uuv0.iter().enumerate() {
-            error::finite(&format!("uuv0[{i}]"), v)?;
+        let steps = self.duration / self.dt();
+        if steps > MAX_STEPS as f64 {
+            return Err(ConfigError::new(
+                "duration",
+                format!(
+                    "{} s at controller.nmpc.dt = {} s is {steps:.0} steps; at most {MAX_STEPS} \
+                     (the run keeps a log of every tick)",
+                    self.duration,
+                    self.dt()
+                ),
+            ));
+        }
+        // Positions within 10 km, headings within the quantizer's 100 rad, speeds
+        // within its 10 m/s and 10 rad/s.
+        let bounds = [1e4, 1e4, 1e4, 100.0, 10.0, 10.0, 10.0, 10.0];
+        for (i, (&v, &b)) in self.uuv0.iter().zip(&bounds).enumerate() {
+            error::in_range(&format!("uuv0[{i}]"), v, -b, b)?;
         }
         for (i, &v) in self.current_force.iter().enumerate() {
             error::in_range(&format!("current_force[{i}]"), v, -1e4, 1e4)?;
         }
         error::in_range("current_moment", self.current_moment, -1e4, 1e4)?;
         self.dock.validate().map_err(|e| e.within("dock"))?;
+        self.link.validate().map_err(|e| e.within("link"))?;
         self.controller
             .validate()
             .map_err(|e| e.within("controller"))
@@ -105,8 +129,12 @@ impl Scenario {
         }
     }
 
-    /// Run one controller, with the configured feedback or (`exact = true`) the exact state.
+    /// Run one controller, with the configured feedback or (`exact = true`) the exact
+    /// state; through the configured link unless it is ideal.
     pub fn run(&self, kind: ControllerKind, exact: bool) -> Result<Run, Error> {
+        if !self.link.is_ideal() {
+            return self.run_linked(kind, exact);
+        }
         self.validate()?;
         let mut settings = self.controller.clone();
         if exact {
@@ -159,6 +187,88 @@ impl Scenario {
             exact,
             log,
             metrics,
+            link: None,
+        })
+    }
+
+    /// Run one controller behind the link (`crate::link`), even an ideal one: the
+    /// sensor side quantizes (or not, with `exact`) and sends; the controller gets
+    /// the newest delivered state, with its own quantizer off (the state arrives
+    /// quantized), or a lost sample when nothing arrived. Transmissions and bits
+    /// in the metrics are the link's.
+    pub fn run_linked(&self, kind: ControllerKind, exact: bool) -> Result<Run, Error> {
+        self.validate()?;
+        let mut sensor = self.controller.feedback.clone();
+        if exact {
+            sensor.quantize = false;
+        }
+        let mut settings = self.controller.clone();
+        settings.feedback.quantize = false;
+        let mut link = Link::new(self.link.clone(), &sensor).map_err(|e| e.within("link"))?;
+        let x0 = State::from(self.uuv0);
+        let mut ctrl = DockingController::new(kind, &settings, &x0, &self.dock)?;
+        let plant: Uuv = settings.uuv()?;
+        let dt = self.dt();
+        let steps = self.steps();
+        let lost = State::from_element(f64::NAN);
+        // The controller's own model and thrust history, for latency compensation.
+        let nominal = settings.uuv()?;
+        let mut thrusts = Vec::with_capacity(steps);
+        let mut log = Vec::with_capacity(steps);
+        let mut x = x0;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let dock = self.dock_state(t);
+            link.send(t, &x, &dock, &ctrl.plan().reference(t));
+            let x_meas = match link.receive(t) {
+                None => lost,
+                Some(d) if self.link.compensate_latency => {
+                    let k_sample = (d.t_sample / dt).round() as usize;
+                    predict_forward(&nominal, &d.x, &thrusts, k_sample, k, dt)
+                }
+                Some(d) => d.x,
+            };
+            let out = ctrl.step(t, &x_meas, &dock);
+            thrusts.push(out.thrust);
+            log.push(TickRecord {
+                t,
+                x,
+                x_d: out.x_d,
+                thrust: out.thrust,
+                tau: out.tau,
+                triggered: out.triggered(),
+                local_mode: out.local_mode,
+                x_q: out.x_q,
+            });
+            x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
+        }
+        let t_end = steps as f64 * dt;
+        let feedback = if sensor.quantize {
+            format!("quantized {} via link", sensor.frame.as_str())
+        } else {
+            "exact via link".to_string()
+        };
+        let stats = *link.stats();
+        let metrics = Metrics::compute(
+            &log,
+            &RunFacts {
+                feedback,
+                stats: ctrl.stats(),
+                transmissions: stats.channel_updates,
+                transmitted_bits: stats.bits_sent,
+                dt,
+                u_max: plant.thrusters().u_max(),
+                min_interval: settings.trigger.gamma * settings.nmpc.horizon as f64 * dt,
+                x_end: x,
+                x_d_end: ctrl.plan().reference(t_end),
+            },
+        );
+        Ok(Run {
+            kind,
+            exact,
+            log,
+            metrics,
+            link: Some(stats),
         })
     }
 }
@@ -169,6 +279,8 @@ pub struct Run {
     pub exact: bool,
     pub log: Vec<TickRecord>,
     pub metrics: Metrics,
+    /// Link counters, for a run through the link.
+    pub link: Option<LinkStats>,
 }
 
 impl Run {

@@ -14,7 +14,9 @@
 
 use super::{ControllerKind, ControllerStats, DockingController};
 use crate::error::ConfigError;
+use crate::faults::MeasurementGuard;
 use crate::feedback::Feedback;
+use crate::model::State;
 use crate::nmpc::PlanBuffers;
 use crate::thrusters::Thrust;
 use crate::trigger::EventTrigger;
@@ -34,6 +36,9 @@ pub struct ControllerSnapshot {
     tick: u64,
     stats: ControllerStats,
     local_reads: u64,
+    /// Measurement guard memory and the state used last tick (dead reckoning).
+    guard: MeasurementGuard,
+    x_used: State,
 }
 
 impl DockingController {
@@ -55,6 +60,8 @@ impl DockingController {
             tick: self.tick,
             stats: self.stats.clone(),
             local_reads: self.local_reads,
+            guard: self.guard.clone(),
+            x_used: self.x_used,
         }
     }
 
@@ -92,6 +99,12 @@ impl DockingController {
                 "trigger settings differ from this controller's",
             ));
         }
+        if s.guard.settings() != self.guard.settings() {
+            return Err(ConfigError::new(
+                "snapshot.measurement",
+                "measurement guard settings differ from this controller's",
+            ));
+        }
         if !s.u_prev.iter().all(|v| v.is_finite()) {
             return Err(ConfigError::new(
                 "snapshot.u_prev",
@@ -108,6 +121,8 @@ impl DockingController {
         self.tick = s.tick;
         self.stats = s.stats.clone();
         self.local_reads = s.local_reads;
+        self.guard = s.guard.clone();
+        self.x_used = s.x_used;
         Ok(())
     }
 }
