@@ -1,9 +1,10 @@
 //! Nonlinear model predictive control (SPEC §5): settings, the structured QP and
-//! the SQP loop.
+//! its two solvers, and the SQP loop.
 
-mod qp;
+pub mod qp;
+pub mod riccati;
 mod settings;
 mod sqp;
 
-pub use settings::{NmpcSettings, MAX_HORIZON};
+pub use settings::{NmpcSettings, QpSolverKind, MAX_HORIZON};
 pub use sqp::{Nmpc, SolveFailure, SolveInfo};

@@ -3,6 +3,18 @@
 use crate::error::{self, ConfigError};
 use serde::{Deserialize, Serialize};
 
+/// Which solver the SQP uses for its QPs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QpSolverKind {
+    /// The structured interior-point method with a Riccati recursion (O(N) per
+    /// iteration, allocation-free); falls back to Clarabel when it reports trouble.
+    /// Needs `s = 0` (no input-rate weight).
+    Riccati,
+    /// Clarabel, the general conic solver (the reference).
+    Clarabel,
+}
+
 /// NMPC problem and SQP solver settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -59,6 +71,9 @@ pub struct NmpcSettings {
     /// direction and the SQP converges only linearly (about 0.7 per iteration, hitting
     /// the iteration cap); at 1e-13 it converges in 2-3 iterations.
     pub qp_static_regularization: f64,
+    /// QP solver: `"riccati"` (default; falls back to Clarabel when it reports
+    /// trouble) or `"clarabel"`. The Riccati solver needs `s = 0`.
+    pub qp_solver: QpSolverKind,
 }
 
 impl Default for NmpcSettings {
@@ -85,6 +100,7 @@ impl Default for NmpcSettings {
             qp_tol: 1e-9,
             qp_max_iter: 100,
             qp_static_regularization: 1e-13,
+            qp_solver: QpSolverKind::Riccati,
         }
     }
 }
@@ -119,6 +135,15 @@ impl NmpcSettings {
         )?;
         if self.qp_max_iter == 0 {
             return Err(ConfigError::new("qp_max_iter", "must be >= 1, got 0"));
+        }
+        if self.qp_solver == QpSolverKind::Riccati {
+            if let Some(i) = self.s.iter().position(|v| *v != 0.0) {
+                return Err(ConfigError::new(
+                    format!("s[{i}]"),
+                    "must be 0 with qp_solver = \"riccati\" (its recursion has no input-rate \
+                     term); set qp_solver = \"clarabel\" to use an input-rate weight",
+                ));
+            }
         }
         // The tightened box must stay non-empty over the whole horizon.
         for (i, &b) in self.velocity_bounds.iter().enumerate() {
@@ -183,6 +208,13 @@ mod tests {
         assert_eq!(bad(|s| s.p[0] = -1.0), "p[0]");
         assert_eq!(bad(|s| s.dt = f64::NAN), "dt");
         assert_eq!(bad(|s| s.disturbance_bound = 1e3), "disturbance_bound");
+        assert_eq!(bad(|s| s.s[2] = 1e-3), "s[2]");
+        let rate_on_clarabel = NmpcSettings {
+            s: [1e-3; 6],
+            qp_solver: QpSolverKind::Clarabel,
+            ..Default::default()
+        };
+        rate_on_clarabel.validate().unwrap();
     }
 
     #[test]

@@ -5,19 +5,19 @@
 //!
 //! All buffers are sized at construction; a solve allocates nothing of ours.
 
-use super::qp::{Linearization, QpOutcome, StageQp};
-use super::settings::NmpcSettings;
+use super::qp::{ClarabelQp, Linearization, QpData, QpOutcome, QpSolution, QpStatus};
+use super::riccati::RiccatiQp;
+use super::settings::{NmpcSettings, QpSolverKind};
 use crate::error::ConfigError;
 use crate::frames::state_difference;
 use crate::model::{InputJacobian, State, StateJacobian, Uuv};
 use crate::thrusters::{Thrust, Wrench};
-use clarabel::solver::SolverStatus;
 
 /// Why a solve did not produce a plan (the caller falls back, SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SolveFailure {
-    /// The QP solver ended with a status other than solved.
-    Qp(SolverStatus),
+    /// The QP solver (after the fallback, if any) ended with a status other than solved.
+    Qp(QpStatus),
     /// A non-finite number appeared in the step or the plan.
     NonFinite,
 }
@@ -48,15 +48,30 @@ pub struct SolveInfo {
     pub cost: f64,
     /// Terminal-set slack (> 0: the terminal constraint is softened).
     pub terminal_slack: f64,
-    /// Velocity-box slack.
+    /// Largest velocity-box slack.
     pub box_slack: f64,
+    /// QPs of this solve that the Riccati solver handed to Clarabel.
+    pub qp_fallbacks: u32,
+}
+
+/// The QP solver(s) behind the SQP.
+enum QpBackend {
+    Clarabel(ClarabelQp),
+    /// The structured solver, with Clarabel set up beside it as the fallback.
+    Riccati {
+        riccati: Box<RiccatiQp>,
+        fallback: ClarabelQp,
+    },
 }
 
 /// Nonlinear MPC over the nominal model.
 pub struct Nmpc {
     settings: NmpcSettings,
     model: Uuv,
-    qp: StageQp,
+    qp: QpBackend,
+    data: QpData,
+    step: QpSolution,
+    fallbacks: u64,
     refs: Vec<State>,
     xs: Vec<State>,
     us: Vec<Thrust>,
@@ -75,8 +90,18 @@ impl Nmpc {
     pub fn new(settings: NmpcSettings, model: Uuv) -> Result<Self, ConfigError> {
         settings.validate()?;
         let n = settings.horizon;
+        let qp = match settings.qp_solver {
+            QpSolverKind::Clarabel => QpBackend::Clarabel(ClarabelQp::new(&settings)),
+            QpSolverKind::Riccati => QpBackend::Riccati {
+                riccati: Box::new(RiccatiQp::new(&settings)),
+                fallback: ClarabelQp::new(&settings),
+            },
+        };
         let mut nmpc = Self {
-            qp: StageQp::new(&settings),
+            qp,
+            data: QpData::new(&settings),
+            step: QpSolution::new(n),
+            fallbacks: 0,
             refs: vec![State::zeros(); n + 1],
             xs: vec![State::zeros(); n + 1],
             us: vec![Thrust::zeros(); n],
@@ -111,8 +136,9 @@ impl Nmpc {
                 .rk4_with_jacobians(&x, &zero, &Wrench::zeros(), self.settings.dt);
         self.a.iter_mut().for_each(|m| *m = a);
         self.b.iter_mut().for_each(|m| *m = b);
-        self.qp
-            .setup(&Linearization {
+        self.data.fill(
+            &self.settings,
+            &Linearization {
                 x0: &x,
                 xs: &self.xs,
                 us: &self.us,
@@ -122,8 +148,46 @@ impl Nmpc {
                 defects: &self.defects,
                 u_prev: &zero,
                 u_max,
-            })
+            },
+        );
+        let clarabel = match &mut self.qp {
+            QpBackend::Clarabel(c) => c,
+            QpBackend::Riccati { fallback, .. } => fallback,
+        };
+        clarabel
+            .setup(&self.data)
             .map_err(|e| ConfigError::new("horizon", e))
+    }
+
+    /// Solve the QP in `data` into `step`: with the Riccati backend, fall back to
+    /// Clarabel when it reports anything but solved (or a non-finite step).
+    fn solve_qp(&mut self, info: &mut SolveInfo) -> QpOutcome {
+        match &mut self.qp {
+            QpBackend::Clarabel(c) => c.solve(&self.data, &mut self.step),
+            QpBackend::Riccati { riccati, fallback } => {
+                let outcome = riccati.solve(&self.data, &mut self.step);
+                if outcome.solved() && self.step.is_finite() {
+                    return outcome;
+                }
+                self.fallbacks += 1;
+                info.qp_fallbacks += 1;
+                let second = fallback.solve(&self.data, &mut self.step);
+                QpOutcome {
+                    status: second.status,
+                    iterations: outcome.iterations + second.iterations,
+                }
+            }
+        }
+    }
+
+    /// QPs handed from the Riccati solver to Clarabel since construction.
+    pub fn qp_fallbacks(&self) -> u64 {
+        self.fallbacks
+    }
+
+    /// The last QP (data) and its solution: for tests and benchmarks.
+    pub fn last_qp(&self) -> (&QpData, &QpSolution) {
+        (&self.data, &self.step)
     }
 
     pub fn settings(&self) -> &NmpcSettings {
@@ -196,27 +260,29 @@ impl Nmpc {
         let mut converged = false;
         for _ in 0..max_iter {
             self.linearize();
-            let outcome: QpOutcome = self.qp.solve(&Linearization {
-                x0,
-                xs: &self.xs,
-                us: &self.us,
-                errors: &self.errors,
-                a: &self.a,
-                b: &self.b,
-                defects: &self.defects,
-                u_prev,
-                u_max,
-            });
+            self.data.fill(
+                &self.settings,
+                &Linearization {
+                    x0,
+                    xs: &self.xs,
+                    us: &self.us,
+                    errors: &self.errors,
+                    a: &self.a,
+                    b: &self.b,
+                    defects: &self.defects,
+                    u_prev,
+                    u_max,
+                },
+            );
+            let outcome = self.solve_qp(&mut info);
             info.iterations += 1;
             info.qp_iterations += outcome.iterations;
             if !outcome.solved() {
                 return Err(SolveFailure::Qp(outcome.status));
             }
-            let step = self.qp.solution();
-            if !step.iter().all(|v| v.is_finite()) {
+            if !self.step.is_finite() {
                 return Err(SolveFailure::NonFinite);
             }
-            let layout = self.qp.layout();
             // Stop measure: the largest defect of the linearisation point and the
             // relative change of the (softened) NLP cost over the step. Thrust steps
             // are not in it: with R = 1e-4 the cost is nearly flat along Theta's null
@@ -227,8 +293,8 @@ impl Nmpc {
                 .flatten()
                 .fold(0.0_f64, |m, v| m.max(v.abs()));
             let cost_before = self.cost(&self.xs, &self.us, u_prev);
-            info.terminal_slack = step[layout.s_term()].max(0.0);
-            info.box_slack = step[layout.s_box()].max(0.0);
+            info.terminal_slack = self.step.st.max(0.0);
+            info.box_slack = self.step.max_box_slack();
             let alpha = if self.settings.line_search {
                 self.line_search()
             } else {
@@ -282,24 +348,17 @@ impl Nmpc {
     }
 
     fn apply_step(&mut self, alpha: f64) {
-        let layout = self.qp.layout();
-        let step = self.qp.solution();
-        for (k, x) in self.xs.iter_mut().enumerate() {
-            for i in 0..8 {
-                x[i] += alpha * step[layout.x(k) + i];
-            }
+        for (x, d) in self.xs.iter_mut().zip(&self.step.dx) {
+            *x += d * alpha;
         }
-        for (k, u) in self.us.iter_mut().enumerate() {
-            for i in 0..6 {
-                u[i] += alpha * step[layout.u(k) + i];
-            }
+        for (u, d) in self.us.iter_mut().zip(&self.step.du) {
+            *u += d * alpha;
         }
     }
 
     /// Backtracking on the l1 merit `J + mu sum |defects|`.
     fn line_search(&mut self) -> f64 {
         const MU: f64 = 1e6;
-        let layout = self.qp.layout();
         let u_prev = Thrust::zeros();
         let merit = |nm: &Nmpc, xs: &[State], us: &[Thrust]| {
             let mut viol = 0.0;
@@ -314,16 +373,11 @@ impl Nmpc {
         let phi0 = merit(self, &self.xs, &self.us);
         let mut alpha = 1.0;
         for _ in 0..8 {
-            let step = self.qp.solution();
             for k in 0..self.xs.len() {
-                for i in 0..8 {
-                    self.trial_xs[k][i] = self.xs[k][i] + alpha * step[layout.x(k) + i];
-                }
+                self.trial_xs[k] = self.xs[k] + self.step.dx[k] * alpha;
             }
             for k in 0..self.us.len() {
-                for i in 0..6 {
-                    self.trial_us[k][i] = self.us[k][i] + alpha * step[layout.u(k) + i];
-                }
+                self.trial_us[k] = self.us[k] + self.step.du[k] * alpha;
             }
             if merit(self, &self.trial_xs, &self.trial_us) <= phi0 {
                 return alpha;
@@ -340,7 +394,6 @@ impl Nmpc {
         let st = &self.settings;
         let n = st.horizon;
         let mut j = 0.0;
-        let mut box_violation = 0.0_f64;
         for k in 0..n {
             let e = state_difference(&self.refs[k], &xs[k]);
             let du = us[k] - if k == 0 { u_prev } else { &us[k - 1] };
@@ -351,21 +404,18 @@ impl Nmpc {
                 j += st.dt * (st.r[i] * us[k][i] * us[k][i] + st.s[i] * du[i] * du[i]);
             }
         }
+        // One slack per velocity row and stage (the QP's softening).
         for (k, x) in xs.iter().enumerate().skip(1) {
             for c in 0..4 {
                 let ub = st.velocity_bounds[c] - st.tightening(k, 4 + c);
-                box_violation = box_violation.max(x[4 + c].abs() - ub);
+                let s = (x[4 + c].abs() - ub).max(0.0);
+                j += st.box_slack_linear * s + st.box_slack_quadratic * s * s;
             }
         }
         let e = state_difference(&self.refs[n], &xs[n]);
         let v = st.terminal_value(&e);
         let s_term = (v.sqrt() - st.terminal_eps2.sqrt()).max(0.0);
-        let s_box = box_violation.max(0.0);
-        j + v
-            + st.terminal_slack_linear * s_term
-            + st.terminal_slack_quadratic * s_term * s_term
-            + st.box_slack_linear * s_box
-            + st.box_slack_quadratic * s_box * s_box
+        j + v + st.terminal_slack_linear * s_term + st.terminal_slack_quadratic * s_term * s_term
     }
 }
 

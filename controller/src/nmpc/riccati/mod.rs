@@ -1,0 +1,33 @@
+//! A structure-exploiting solver for the stage QP of [`crate::nmpc::qp::QpData`]:
+//! a primal-dual interior-point method (Mehrotra predictor-corrector) whose
+//! Newton systems are solved by a Riccati recursion over the stages, O(N) per
+//! iteration, on nalgebra fixed-size matrices, with all memory allocated at
+//! construction (optimization-engine's split: `cache` holds the memory, `engine`
+//! one step's pieces, `solver` the loop).
+//!
+//! - Box rows (thrust, velocity) are diagonal in the condensed stage Hessians;
+//!   each velocity-box slack is eliminated with its velocity (2x2 per row).
+//! - The terminal second-order cone uses Nesterov-Todd scaling; its block
+//!   `G' W^-2 G` is a dense 9x9 over `(dx_N, st)`, and eliminating the terminal
+//!   slack `st` leaves a dense terminal cost-to-go `P_N`.
+//! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
+//! - Failures (non-finite numbers, a factor that is not positive definite, a
+//!   stalled step, the iteration cap, a rate weight) are reported as a status;
+//!   the SQP then falls back to Clarabel.
+
+mod cache;
+mod engine;
+mod soc;
+mod solver;
+
+pub use solver::RiccatiQp;
+
+use nalgebra::{SMatrix, SVector};
+
+type Mat6 = SMatrix<f64, 6, 6>;
+type Mat8 = SMatrix<f64, 8, 8>;
+type Mat86 = SMatrix<f64, 8, 6>;
+type Mat68 = SMatrix<f64, 6, 8>;
+type Mat9 = SMatrix<f64, 9, 9>;
+type Vec9 = SVector<f64, 9>;
+type Vec12 = SVector<f64, 12>;

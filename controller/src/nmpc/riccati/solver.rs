@@ -1,0 +1,186 @@
+//! The interior-point loop (Mehrotra predictor-corrector, CVXOPT's `coneqp`
+//! without the homogeneous embedding: with the slacks every QP is feasible),
+//! with an iteration cap and checks for non-finite numbers and stalls.
+
+use super::cache::RiccatiCache;
+use super::engine::Rhs;
+use crate::nmpc::qp::{QpData, QpOutcome, QpSolution, QpStatus};
+use crate::nmpc::settings::NmpcSettings;
+
+/// Fraction of the step to the cone boundary taken.
+const STEP: f64 = 0.99;
+/// Steps shorter than this mean the method has stalled.
+const MIN_STEP: f64 = 1e-10;
+
+/// The structured QP solver; `solve` allocates nothing.
+pub struct RiccatiQp {
+    cache: RiccatiCache,
+    tol: f64,
+    max_iter: u32,
+}
+
+impl RiccatiQp {
+    pub fn new(settings: &NmpcSettings) -> Self {
+        Self::with_tolerance(settings.horizon, settings.qp_tol, settings.qp_max_iter)
+    }
+
+    /// A solver for horizon `n`, stopping when the residuals (relative to the
+    /// data) and the gap (relative to max(1, |objective|)) are below `tol`.
+    pub fn with_tolerance(n: usize, tol: f64, max_iter: u32) -> Self {
+        Self {
+            cache: RiccatiCache::new(n),
+            tol,
+            max_iter,
+        }
+    }
+
+    /// Solve `data`; on success the solution is in `sol`. Any other status
+    /// leaves `sol` unspecified (the caller falls back to Clarabel).
+    pub fn solve(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
+        let n = self.cache.n;
+        if data.n != n || !data.is_valid() || !(data.u_scale > 0.0) {
+            return QpOutcome::failed(QpStatus::InvalidData);
+        }
+        if data.rate.iter().any(|v| *v != 0.0) {
+            return QpOutcome::failed(QpStatus::Unsupported);
+        }
+        self.load(data);
+        let c = &mut self.cache;
+        // Start point: the Newton step from zero with identity scaling, i.e. the
+        // minimiser of f + 0.5 ||G z - h||^2 on the dynamics, shifted inside.
+        c.residuals(data);
+        c.condense_hessian(data, true);
+        if !c.factor(data) {
+            return QpOutcome::failed(QpStatus::NumericalError);
+        }
+        c.set_rho(Rhs::Init);
+        c.condense_gradient(data);
+        c.solve_newton(data, true);
+        c.step(1.0);
+        c.start_point(data);
+
+        // Whether the current point meets 1000 x the tolerance: where the
+        // numbers break down (the cone's s and z both within rounding of its
+        // boundary) such a point is returned as almost solved.
+        let mut acceptable = false;
+        let loose = 1e3 * self.tol;
+        let fail = |this: &Self, sol: &mut QpSolution, acceptable: bool, it: u32| {
+            if acceptable {
+                this.write(data, sol);
+                QpOutcome {
+                    status: QpStatus::AlmostSolved,
+                    iterations: it,
+                }
+            } else {
+                QpOutcome::failed(QpStatus::NumericalError)
+            }
+        };
+        for it in 0..self.max_iter {
+            let c = &mut self.cache;
+            c.residuals(data);
+            let (pres, dres) = c.residual_norms(data);
+            let (gap, degree) = c.gap();
+            let cost = c.objective(data);
+            if !(pres.is_finite() && dres.is_finite() && gap.is_finite() && cost.is_finite()) {
+                return QpOutcome::failed(QpStatus::NumericalError);
+            }
+            let gap_rel = gap / cost.abs().max(1.0);
+            if pres.max(dres).max(gap_rel) <= self.tol {
+                self.write(data, sol);
+                return QpOutcome {
+                    status: QpStatus::Solved,
+                    iterations: it,
+                };
+            }
+            acceptable = pres.max(dres).max(gap_rel) <= loose;
+            if !c.scale() {
+                return fail(self, sol, acceptable, it);
+            }
+            c.condense_hessian(data, false);
+            if !c.factor(data) {
+                return fail(self, sol, acceptable, it);
+            }
+            // Predictor, refined once against the unreduced equations.
+            c.set_rho(Rhs::Affine);
+            c.condense_gradient(data);
+            c.solve_newton(data, false);
+            c.refine(data);
+            let a_aff = c.max_step(1.0);
+            c.save_correction();
+            // Corrector with Mehrotra's centring.
+            let mu = gap / degree as f64;
+            let sigma = (1.0 - a_aff).powi(3);
+            c.set_rho(Rhs::Combined(sigma * mu));
+            c.condense_gradient(data);
+            c.solve_newton(data, false);
+            c.refine(data);
+            let a = (STEP * c.max_step(1.0 / STEP)).min(1.0);
+            if !(a >= MIN_STEP) {
+                return fail(self, sol, acceptable, it);
+            }
+            c.step(a);
+        }
+        if acceptable {
+            self.write(data, sol);
+            return QpOutcome {
+                status: QpStatus::AlmostSolved,
+                iterations: self.max_iter,
+            };
+        }
+        QpOutcome {
+            status: QpStatus::MaxIterations,
+            iterations: self.max_iter,
+        }
+    }
+
+    /// Copy the data the solver rescales (thrust in units of `u_scale`) and the
+    /// data norms of the stopping test.
+    fn load(&mut self, d: &QpData) {
+        let c = &mut self.cache;
+        let s = d.u_scale;
+        let mut nh = d
+            .term_radius
+            .max(d.term_scale.component_mul(&d.term_center).amax());
+        let mut nq = d.box_l1.max(d.term_l1);
+        for k in 0..c.n {
+            c.b[k] = d.b[k] * s;
+            c.r_diag[k] = d.r_diag[k] * (s * s);
+            c.r_lin[k] = d.r_lin[k] * s;
+            c.u_lb[k] = d.u_lb[k] / s;
+            c.u_ub[k] = d.u_ub[k] / s;
+            nh = nh
+                .max(d.c[k].amax())
+                .max(c.u_lb[k].amax())
+                .max(c.u_ub[k].amax())
+                .max(d.v_lb[k].amax())
+                .max(d.v_ub[k].amax());
+            nq = nq.max(c.r_lin[k].amax()).max(d.q_lin[k + 1].amax());
+        }
+        c.norm_h = nh.max(d.dx0.amax());
+        c.norm_q = nq;
+        let pt = &mut c.pt;
+        pt.x.iter_mut().for_each(|v| v.fill(0.0));
+        pt.x[0] = d.dx0;
+        pt.u.iter_mut().for_each(|v| v.fill(0.0));
+        pt.sv.iter_mut().for_each(|v| v.fill(0.0));
+        pt.y.iter_mut().for_each(|v| v.fill(0.0));
+        for v in [&mut pt.su, &mut pt.zu, &mut pt.sb, &mut pt.zb] {
+            v.iter_mut().for_each(|v| v.fill(0.0));
+        }
+        pt.st = 0.0;
+        pt.st0 = 0.0;
+        pt.zt0 = 0.0;
+        pt.sc.fill(0.0);
+        pt.zc.fill(0.0);
+    }
+
+    fn write(&self, d: &QpData, sol: &mut QpSolution) {
+        let pt = &self.cache.pt;
+        sol.dx.copy_from_slice(&pt.x);
+        for k in 0..self.cache.n {
+            sol.du[k] = pt.u[k] * d.u_scale;
+        }
+        sol.sv.copy_from_slice(&pt.sv);
+        sol.st = pt.st;
+    }
+}

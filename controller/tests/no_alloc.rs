@@ -1,0 +1,80 @@
+//! The hot path allocates nothing (issue #6): a counting global allocator
+//! around full `Nmpc::solve` calls on the Riccati path after a warm-up solve.
+
+use controller::nmpc::{Nmpc, NmpcSettings, QpSolverKind};
+use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
+use controller::{State, Thrust, Uuv};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    /// Bytes allocated on this thread (the test harness runs others beside it).
+    static BYTES: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = BYTES.try_with(|b| b.set(b.get() + layout.size()));
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = BYTES.try_with(|b| b.set(b.get() + new_size));
+        System.realloc(ptr, layout, new_size)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocated() -> usize {
+    BYTES.with(|b| b.get())
+}
+
+#[test]
+fn riccati_sqp_solve_allocates_nothing() {
+    let plan = DockingPlan::plan(
+        &PlannerSettings::default(),
+        &State::zeros(),
+        &DockMotion::default(),
+    )
+    .unwrap();
+    for (horizon, rti) in [(5, false), (20, false), (100, false), (20, true)] {
+        let settings = NmpcSettings {
+            horizon,
+            rti,
+            qp_solver: QpSolverKind::Riccati,
+            ..Default::default()
+        };
+        let mut nmpc = Nmpc::new(settings, Uuv::default()).unwrap();
+        let mut u = Thrust::zeros();
+        for tick in 0..30 {
+            let t = 5.0 + 0.01 * tick as f64;
+            let mut x = plan.reference(t);
+            x[0] += 0.02;
+            x[4] -= 0.05;
+            for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
+                *r = plan.reference(t + 0.01 * j as f64);
+            }
+            let before = allocated();
+            let info = nmpc.solve(&x, &u, 1).unwrap();
+            let bytes = allocated() - before;
+            // The first solve may touch lazily initialised state; after it, none.
+            if tick > 0 {
+                assert_eq!(
+                    bytes, 0,
+                    "N = {horizon} rti {rti} tick {tick}: {bytes} bytes"
+                );
+            }
+            assert_eq!(
+                info.qp_fallbacks, 0,
+                "a fallback would allocate in Clarabel"
+            );
+            u = nmpc.planned_thrust()[0];
+        }
+    }
+}

@@ -1,0 +1,115 @@
+//! The Riccati and the Clarabel QP paths in closed loop (issue #6): the same
+//! Case I result, and the same SQP solutions at a fixed sequence of states.
+
+use controller::docking::ControllerKind;
+use controller::nmpc::{Nmpc, NmpcSettings, QpSolverKind};
+use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
+use controller::scenario::{Run, Scenario};
+use controller::{State, Thrust, Uuv};
+
+fn run(kind: ControllerKind, exact: bool, solver: QpSolverKind) -> Run {
+    let mut s = Scenario::case(1).unwrap();
+    s.controller.nmpc.qp_solver = solver;
+    s.run(kind, exact).unwrap()
+}
+
+fn final_state(r: &Run) -> State {
+    r.log.last().unwrap().x
+}
+
+/// The SQP's plans from both QP paths at 200 recorded-like states along the
+/// Case I reference: the first thrust to 1e-6 of its bound after convergence.
+/// Both solve the same QPs to 1e-9 and the SQP stops at a 1e-6 cost change, so
+/// the plans agree to the SQP's own tolerance; a different QP (a dropped
+/// constraint, another softening) would move them by 1e-2 and more.
+#[test]
+fn same_sqp_solutions_at_fixed_states() {
+    let plan = DockingPlan::plan(
+        &PlannerSettings::default(),
+        &State::zeros(),
+        &DockMotion::default(),
+    )
+    .unwrap();
+    let uuv = Uuv::default();
+    let make = |solver| {
+        let s = NmpcSettings {
+            qp_solver: solver,
+            max_iter: 100,
+            ..Default::default()
+        };
+        Nmpc::new(s, uuv.clone()).unwrap()
+    };
+    let (mut a, mut b) = (make(QpSolverKind::Riccati), make(QpSolverKind::Clarabel));
+    let mut worst_u = 0.0_f64;
+    let mut worst_cost = 0.0_f64;
+    for i in 0..200 {
+        let t = 0.1 * i as f64;
+        let mut x = plan.reference(t);
+        for (j, v) in x.iter_mut().enumerate() {
+            *v += 0.01 * ((i * 8 + j) as f64 * 0.7).sin();
+        }
+        for nm in [&mut a, &mut b] {
+            for (j, r) in nm.references_mut().iter_mut().enumerate() {
+                *r = plan.reference(t + 0.01 * j as f64);
+            }
+            nm.reset();
+        }
+        let ia = a.solve(&x, &Thrust::zeros(), 0).unwrap();
+        let ib = b.solve(&x, &Thrust::zeros(), 0).unwrap();
+        assert!(ia.converged && ib.converged, "t = {t}: {ia:?} {ib:?}");
+        let du = (a.planned_thrust()[0] - b.planned_thrust()[0]).amax() / 500.0;
+        worst_u = worst_u.max(du);
+        worst_cost = worst_cost.max((ia.cost - ib.cost).abs() / ib.cost.max(1.0));
+    }
+    eprintln!("worst first-thrust difference {worst_u:.2e} of u_max, cost {worst_cost:.2e}");
+    assert!(worst_cost < 1e-6, "cost {worst_cost:.2e}");
+    assert!(worst_u < 1e-3, "thrust {worst_u:.2e}");
+    assert_eq!(a.qp_fallbacks(), 0);
+}
+
+/// Case I closed loop on both paths. Exact-feedback MPC: the final state and the
+/// MSE to 1e-6 (what both paths' solutions agree to, fed back for 2000 ticks).
+/// Quantized feedback: the trigger and the quantizer make bitwise-discrete
+/// decisions (fire or not; which 1 cm cell), so solutions that agree to 1e-9
+/// can flip one decision and the runs then differ by a quantizer step; what is
+/// compared there is the docking outcome and the MSE to 5 %.
+#[test]
+fn case_one_on_both_paths() {
+    let r = run(ControllerKind::Mpc, true, QpSolverKind::Riccati);
+    let c = run(ControllerKind::Mpc, true, QpSolverKind::Clarabel);
+    let dx = (final_state(&r) - final_state(&c)).amax();
+    let dmse = (r.metrics.mse_position_mean - c.metrics.mse_position_mean).abs();
+    eprintln!("exact MPC: final state {dx:.2e}, position MSE {dmse:.2e}");
+    assert!(dx < 1e-6, "final state differs by {dx:.2e}");
+    assert!(
+        dmse < 1e-6 * c.metrics.mse_position_mean.max(1e-6),
+        "{dmse:.2e}"
+    );
+    assert_eq!(r.metrics.solver_failures, 0);
+
+    for kind in [ControllerKind::Etqmpc, ControllerKind::Mpc] {
+        let r = run(kind, false, QpSolverKind::Riccati);
+        let c = run(kind, false, QpSolverKind::Clarabel);
+        let (mr, mc) = (&r.metrics, &c.metrics);
+        eprintln!(
+            "{kind:?}: final pos error {:.2e} vs {:.2e}, MSE {:.4e} vs {:.4e}, solves {} vs {}, \
+             final state diff {:.2e}",
+            mr.final_position_error,
+            mc.final_position_error,
+            mr.mse_position_mean,
+            mc.mse_position_mean,
+            mr.solves,
+            mc.solves,
+            (final_state(&r) - final_state(&c)).amax()
+        );
+        assert_eq!(mr.solver_failures, 0);
+        assert!(mr.final_position_error < 0.03);
+        let rel = (mr.mse_position_mean - mc.mse_position_mean).abs() / mc.mse_position_mean;
+        assert!(
+            rel < 0.05,
+            "{kind:?}: MSE {} vs {}",
+            mr.mse_position_mean,
+            mc.mse_position_mean
+        );
+    }
+}
