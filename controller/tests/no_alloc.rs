@@ -63,6 +63,10 @@ fn riccati_sqp_solve_allocates_nothing() {
             let before = allocated();
             let info = nmpc.solve(&x, &u, 1).unwrap();
             let bytes = allocated() - before;
+            assert_eq!(
+                info.qp_fallbacks, 0,
+                "N = {horizon} tick {tick}: a fallback (Clarabel allocates)"
+            );
             // The first solve may touch lazily initialised state; after it, none.
             if tick > 0 {
                 assert_eq!(

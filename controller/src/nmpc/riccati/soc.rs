@@ -10,12 +10,12 @@ use super::{Mat9, Vec9};
 
 /// `s0^2 - ||s1||^2`.
 fn jnorm2(s: &Vec9) -> f64 {
-    s[0] * s[0] - s.rows(1, 8).norm_squared()
+    s[0] * s[0] - s.fixed_rows::<8>(1).norm_squared()
 }
 
 /// Smallest eigenvalue `s0 - ||s1||` (> 0 in the interior).
 pub fn min_eig(s: &Vec9) -> f64 {
-    s[0] - s.rows(1, 8).norm()
+    s[0] - s.fixed_rows::<8>(1).norm()
 }
 
 /// Jordan product `u o v = (u'v, u0 v1 + v0 u1)`.
@@ -28,19 +28,19 @@ pub fn jordan(u: &Vec9, v: &Vec9) -> Vec9 {
 /// Solve `l o a = r` for `a` (`l` in the interior).
 pub fn jordan_solve(l: &Vec9, r: &Vec9) -> Vec9 {
     let det = jnorm2(l);
-    let l1 = l.rows(1, 8);
-    let a0 = (l[0] * r[0] - l1.dot(&r.rows(1, 8))) / det;
+    let l1 = l.fixed_rows::<8>(1);
+    let a0 = (l[0] * r[0] - l1.dot(&r.fixed_rows::<8>(1))) / det;
     let mut a = Vec9::zeros();
     a[0] = a0;
-    let a1 = (r.rows(1, 8) - l1 * a0) / l[0];
-    a.rows_mut(1, 8).copy_from(&a1);
+    let a1 = (r.fixed_rows::<8>(1) - l1 * a0) / l[0];
+    a.fixed_rows_mut::<8>(1).copy_from(&a1);
     a
 }
 
 /// `H(w)` for `w' J w = 1`.
 fn rotation(w: &Vec9) -> Mat9 {
     let mut h = Mat9::identity();
-    let w1 = w.rows(1, 8);
+    let w1 = w.fixed_rows::<8>(1);
     h[(0, 0)] = w[0];
     let outer = w1 * w1.transpose() / (1.0 + w[0]);
     for i in 0..8 {
@@ -64,11 +64,11 @@ pub fn nt_scaling(s: &Vec9, z: &Vec9) -> Option<(Mat9, Mat9)> {
     let zb = z / nz;
     let gamma = (0.5 * (1.0 + sb.dot(&zb))).sqrt();
     let mut jz = zb;
-    jz.rows_mut(1, 8).neg_mut();
+    jz.fixed_rows_mut::<8>(1).neg_mut();
     let mut wb = (sb + jz) / (2.0 * gamma);
     let eta = (ns / nz).sqrt();
     let w = rotation(&wb) * eta;
-    wb.rows_mut(1, 8).neg_mut();
+    wb.fixed_rows_mut::<8>(1).neg_mut();
     let w_inv = rotation(&wb) / eta;
     Some((w, w_inv))
 }
@@ -76,7 +76,7 @@ pub fn nt_scaling(s: &Vec9, z: &Vec9) -> Option<(Mat9, Mat9)> {
 /// Largest `a >= 0` (capped at `cap`) with `v + a d` in the cone, `v` interior.
 pub fn max_step(v: &Vec9, d: &Vec9, cap: f64) -> f64 {
     let a = jnorm2(d);
-    let b = 2.0 * (v[0] * d[0] - v.rows(1, 8).dot(&d.rows(1, 8)));
+    let b = 2.0 * (v[0] * d[0] - v.fixed_rows::<8>(1).dot(&d.fixed_rows::<8>(1)));
     let c = jnorm2(v).max(0.0);
     // Smallest positive root of a t^2 + b t + c (c > 0: the path starts inside).
     let mut t = cap;
@@ -107,7 +107,7 @@ mod tests {
 
     fn interior(seed: f64) -> Vec9 {
         let mut v = Vec9::from_fn(|i, _| ((i as f64 + 1.0) * seed).sin());
-        v[0] = v.rows(1, 8).norm() + 0.3 + seed.cos().abs();
+        v[0] = v.fixed_rows::<8>(1).norm() + 0.3 + seed.cos().abs();
         v
     }
 
