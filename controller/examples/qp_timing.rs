@@ -21,25 +21,33 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 }
 
 /// Closed loop along the Case I reference with exact feedback; SQP solve times (us).
-fn sqp_times(plan: &DockingPlan, settings: NmpcSettings, ticks: usize) -> (Vec<f64>, Nmpc) {
+fn sqp_times(
+    plan: &DockingPlan,
+    settings: NmpcSettings,
+    ticks: usize,
+) -> (Vec<f64>, Nmpc, f64, f64) {
     let uuv = Uuv::default();
     let mut nmpc = Nmpc::new(settings, uuv.clone()).unwrap();
     let mut x = plan.reference(2.0);
     x[0] += 0.02;
     let mut u = Thrust::zeros();
     let mut times = Vec::with_capacity(ticks);
+    let (mut its, mut qp_its) = (0usize, 0u64);
     for tick in 0..ticks {
         let t = 2.0 + 0.01 * tick as f64;
         for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
             *r = plan.reference(t + 0.01 * j as f64);
         }
         let t0 = Instant::now();
-        nmpc.solve(&x, &u, 1).unwrap();
+        let info = nmpc.solve(&x, &u, 1).unwrap();
+        its += info.iterations;
+        qp_its += info.qp_iterations as u64;
         times.push(t0.elapsed().as_secs_f64() * 1e6);
         u = nmpc.planned_thrust()[0];
         x = uuv.rk4(&x, &u, &controller::Wrench::zeros(), 0.01);
     }
-    (times, nmpc)
+    let per = its as f64 / ticks as f64;
+    (times, nmpc, per, qp_its as f64 / its as f64)
 }
 
 fn main() {
@@ -49,8 +57,8 @@ fn main() {
         &DockMotion::default(),
     )
     .unwrap();
-    println!("| N | path | QP median us | SQP median us | SQP p99 us | RTI median us | SQP iters/solve |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| N | path | QP median us | SQP median us | SQP p99 us | RTI median us | SQP iters/solve | IPM iters/QP |");
+    println!("|---|---|---|---|---|---|---|---|");
     for n in [5, 20, 100] {
         for solver in [QpSolverKind::Riccati, QpSolverKind::Clarabel] {
             let settings = NmpcSettings {
@@ -59,7 +67,7 @@ fn main() {
                 ..Default::default()
             };
             let ticks = 300;
-            let (mut sqp, nmpc) = sqp_times(&plan, settings.clone(), ticks);
+            let (mut sqp, nmpc, its, qp_its) = sqp_times(&plan, settings.clone(), ticks);
             let mut rti = sqp_times(
                 &plan,
                 NmpcSettings {
@@ -95,7 +103,7 @@ fn main() {
             }
             let skip = 20;
             println!(
-                "| {n} | {solver:?} | {:.0} | {:.0} | {:.0} | {:.0} | - |",
+                "| {n} | {solver:?} | {:.0} | {:.0} | {:.0} | {:.0} | {its:.1} | {qp_its:.1} |",
                 median(&mut qp),
                 median(&mut sqp[skip..]),
                 percentile(&mut sqp[skip..], 0.99),

@@ -410,6 +410,8 @@ fn cmd_study(args: &Args) -> Result<(), String> {
     }
     let mut s = base.clone();
     s.controller.nmpc.s = [1e-3; 6];
+    // The Riccati QP solver has no input-rate term: this variant runs on Clarabel.
+    s.controller.nmpc.qp_solver = controller::nmpc::QpSolverKind::Clarabel;
     variants.push(("rate_weight S=1e-3".into(), s));
     let mut s = base.clone();
     s.controller.trigger.weight = TriggerWeight::Terminal;

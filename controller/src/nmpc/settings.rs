@@ -41,9 +41,10 @@ pub struct NmpcSettings {
     pub terminal_slack_linear: f64,
     /// Quadratic penalty on the terminal-set slack (default 1e2).
     pub terminal_slack_quadratic: f64,
-    /// Linear penalty on the velocity-box slack (default 1e6).
+    /// Linear penalty on each velocity-box slack (one per velocity row and stage,
+    /// the acados softening) (default 1e6).
     pub box_slack_linear: f64,
-    /// Quadratic penalty on the velocity-box slack (default 1e6).
+    /// Quadratic penalty on each velocity-box slack (default 1e6).
     pub box_slack_quadratic: f64,
     /// Disturbance bound d for the Gronwall tightening of the velocity box, in the
     /// units of the state derivative (default 0: no tightening).

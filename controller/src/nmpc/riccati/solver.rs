@@ -38,7 +38,10 @@ impl RiccatiQp {
     /// leaves `sol` unspecified (the caller falls back to Clarabel).
     pub fn solve(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
         let n = self.cache.n;
-        if data.n != n || !data.is_valid() || !(data.u_scale > 0.0) {
+        if data.n != n
+            || !data.is_valid()
+            || data.u_scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             return QpOutcome::failed(QpStatus::InvalidData);
         }
         if data.rate.iter().any(|v| *v != 0.0) {
@@ -115,7 +118,7 @@ impl RiccatiQp {
             c.solve_newton(data, false);
             c.refine(data);
             let a = (STEP * c.max_step(1.0 / STEP)).min(1.0);
-            if !(a >= MIN_STEP) {
+            if a.is_nan() || a < MIN_STEP {
                 return fail(self, sol, acceptable, it);
             }
             c.step(a);
