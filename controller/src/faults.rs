@@ -296,10 +296,10 @@ pub enum InjectedFault {
 
 impl InjectedFault {
     pub fn failure(&self) -> SolveFailure {
-        use clarabel::solver::SolverStatus;
+        use crate::nmpc::qp::QpStatus;
         match self {
-            InjectedFault::Infeasible => SolveFailure::Qp(SolverStatus::PrimalInfeasible),
-            InjectedFault::MaxIterations => SolveFailure::Qp(SolverStatus::MaxIterations),
+            InjectedFault::Infeasible => SolveFailure::Qp(QpStatus::Infeasible),
+            InjectedFault::MaxIterations => SolveFailure::Qp(QpStatus::MaxIterations),
             InjectedFault::NonFinite => SolveFailure::NonFinite,
         }
     }
