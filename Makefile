@@ -14,6 +14,8 @@ FMU_FIXTURES := panic_fixture
 
 # The MuJoCo plant's virtual environment and pytest suite (py-venv, py-test).
 include plant_mujoco/plant.mk
+# `make bench`: solve times against CasADi and acados (issue #6; not part of `make test`).
+include bench/bench.mk
 
 all: build
 
@@ -56,4 +58,4 @@ test: lint rust-test py-test
 
 clean:
 	$(CARGO) clean
-	rm -rf results $(VENV)
+	rm -rf results $(VENV) bench/.venv-casadi bench/.venv-acados bench/.acados-root

@@ -1,7 +1,9 @@
 //! Nonlinear model predictive control (SPEC §5): settings, the structured QP and
 //! the SQP loop.
 
-mod qp;
+/// Public for the inner-piece benchmark (`controller/benches/inner.rs`) only.
+#[doc(hidden)]
+pub mod qp;
 mod settings;
 mod sqp;
 

@@ -1,0 +1,43 @@
+# `make bench` (issue #6): ours against CasADi and acados, one run, one machine.
+# Included from the root Makefile. BENCH_QUICK=1: N = 5, 20 and fewer solves (smoke).
+# BENCH_QP_SOLVER=riccati|clarabel passes nmpc.qp_solver to ours (default: whatever
+# NmpcSettings::default() says). Results: target/bench/summary.json.
+
+BENCH_DIR := bench
+BENCH_OUT ?= target/bench
+BENCH_PY311 ?= python3
+BENCH_PY312 ?= $(shell command -v python3.12 2>/dev/null || echo $(HOME)/.pyenv/versions/3.12.1/bin/python3.12)
+BENCH_ACADOS_PKG = $(BENCH_DIR)/.venv-acados/lib/python3.12/site-packages/acados
+
+.PHONY: bench bench-venvs bench-inner
+
+$(BENCH_DIR)/.venv-casadi/.installed: $(BENCH_DIR)/requirements-casadi.txt
+	$(BENCH_PY311) -m venv $(BENCH_DIR)/.venv-casadi
+	$(BENCH_DIR)/.venv-casadi/bin/pip install -q -r $<
+	touch $@
+
+# acados_template wants ACADOS_SOURCE_DIR with lib/, include/, bin/t_renderer and
+# interfaces/acados_template/acados_template: links into the wheel's files.
+$(BENCH_DIR)/.venv-acados/.installed: $(BENCH_DIR)/requirements-acados.txt
+	$(BENCH_PY312) -m venv $(BENCH_DIR)/.venv-acados
+	$(BENCH_DIR)/.venv-acados/bin/pip install -q -r $<
+	rm -rf $(BENCH_DIR)/.acados-root
+	mkdir -p $(BENCH_DIR)/.acados-root/interfaces/acados_template
+	for d in lib include bin; do ln -s $(abspath $(BENCH_ACADOS_PKG))/install/$$d $(BENCH_DIR)/.acados-root/$$d; done
+	ln -s $(abspath $(BENCH_ACADOS_PKG))/acados_template $(BENCH_DIR)/.acados-root/interfaces/acados_template/acados_template
+	touch $@
+
+bench-venvs: $(BENCH_DIR)/.venv-casadi/.installed $(BENCH_DIR)/.venv-acados/.installed
+
+bench-inner:
+	mkdir -p $(BENCH_OUT)
+	$(CARGO) bench -q -p controller --bench inner > $(BENCH_OUT)/inner.json
+
+bench: bench-venvs
+	@start=$$(date +%s); \
+	$(CARGO) build --release -p controller -p etqmpc-bench && \
+	$(MAKE) --no-print-directory bench-inner && \
+	$(BENCH_DIR)/.venv-casadi/bin/python $(BENCH_DIR)/harness.py \
+	  --bin target/release/etqmpc-bench --out $(BENCH_OUT) --inner $(BENCH_OUT)/inner.json \
+	  $(if $(BENCH_QUICK),--quick) $(if $(BENCH_QP_SOLVER),--qp-solver $(BENCH_QP_SOLVER)) && \
+	echo "make bench: $$(( $$(date +%s) - start )) s"

@@ -1,0 +1,285 @@
+"""`make bench` (issue #6): ours against CasADi and acados on the identical OCP, in
+one run on one machine, interleaved.
+
+1. `etqmpc-bench problem` writes, per horizon N, the replay: the Case I reference
+   from t0 = 2 s, the initial states of a closed loop of our SQP at kkt 1e-10 on
+   the nominal model from a small offset, and that tight solution (the accuracy
+   reference). Every tool solves exactly these problems in this order, each
+   warm-started from its own previous solution shifted by one tick.
+2. Three solver processes speak the JSON-lines protocol of `worker.py`: ours (Rust),
+   CasADi (Python 3.11) and acados (Python 3.12). For each N the solves go in
+   blocks; in every block each tool/mode runs the same solves, in a rotated order.
+3. Each tool's timer: ours a Rust Instant around `Nmpc::solve`, CasADi
+   `t_wall_total`, acados `time_tot`. The first WARMUP solves are not counted.
+4. Accuracy per solve against the reference: `max |u0 - u0_ref| / Umax` and the
+   relative difference of the cost, every plan scored by one evaluator
+   (`ocp.cost_function`: the plan rolled out on the nominal model).
+
+Usage: python bench/harness.py --bin target/release/etqmpc-bench --out target/bench
+       [--quick] [--qp-solver riccati|clarabel] [--inner target/bench/inner.json]
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import ocp as O  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TOOLS = [  # (summary key, process, mode)
+    ("ours_sqp", "ours", "sqp"),
+    ("ours_rti", "ours", "rti"),
+    ("acados_sqp", "acados", "sqp"),
+    ("acados_rti", "acados", "rti"),
+    ("casadi_sqp", "casadi", "sqp"),
+    ("casadi_ipopt", "casadi", "ipopt"),
+]
+
+
+class Proc:
+    """A solver process speaking the worker protocol."""
+
+    def __init__(self, name, argv, env=None):
+        self.name = name
+        self.p = subprocess.Popen(
+            argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, bufsize=1
+        )
+        self.ready = self._read()
+
+    def _read(self):
+        line = self.p.stdout.readline()
+        if not line:
+            raise RuntimeError(f"{self.name}: process ended (rc {self.p.poll()})")
+        d = json.loads(line)
+        if "error" in d:
+            raise RuntimeError(f"{self.name}: {d['error']}\n{d.get('trace', '')}")
+        return d
+
+    def ask(self, req):
+        self.p.stdin.write(json.dumps(req) + "\n")
+        self.p.stdin.flush()
+        return self._read()
+
+    def close(self):
+        self.p.stdin.close()
+        self.p.wait(timeout=60)
+
+
+def make_problems(binary, out, horizons, count):
+    paths = {}
+    for n in horizons:
+        path = os.path.join(out, f"problem_{n}_{count}.json")
+        fresh = os.path.exists(path) and os.path.getmtime(path) > os.path.getmtime(binary)
+        if fresh:
+            with open(path) as f:
+                fresh = json.load(f)["count"] == count
+        if not fresh:
+            t = time.perf_counter()
+            subprocess.run(
+                [binary, "problem", "--n", str(n), "--count", str(count), "--out", path], check=True
+            )
+            print(f"  problem N={n}: {time.perf_counter() - t:.1f} s", flush=True)
+        paths[n] = path
+    return paths
+
+
+def pct(v, q):
+    return float(np.percentile(v, q, method="nearest"))
+
+
+def score(problem, answers, warmup, cost_fn):
+    """Per-tool statistics over the counted solves."""
+    n = problem["n"]
+    t = np.array(answers["times_us"][warmup:])
+    idx = range(warmup, len(answers["times_us"]))
+    umax = problem["u_max"]
+    u0_err, cost_err = [], []
+    for i in idx:
+        s = problem["solves"][i]
+        u = np.asarray(answers["u"][i], dtype=float)
+        u0_err.append(float(np.max(np.abs(u[: O.NU] - np.asarray(s["u"][: O.NU]))) / umax))
+        j = float(cost_fn(np.array(s["x0"]), O.refs_window(problem, i), O.plan_matrix(u, n))[0])
+        cost_err.append(abs(j - s["cost"]) / max(abs(s["cost"]), 1e-12))
+    it = np.array(answers["iterations"][warmup:])
+    conv = np.array(answers["converged"][warmup:], dtype=bool)
+    return {
+        "median": float(np.median(t)),
+        "p90": pct(t, 90),
+        "p99": pct(t, 99),
+        "max": float(t.max()),
+        "mean": float(t.mean()),
+        "iterations": float(np.median(it)),
+        "iterations_mean": float(it.mean()),
+        "iterations_max": int(it.max()),
+        "u0_err": float(np.max(u0_err)),
+        "u0_err_median": float(np.median(u0_err)),
+        "cost_rel_err": float(np.max(cost_err)),
+        "cost_rel_err_median": float(np.median(cost_err)),
+        "not_converged": int((~conv).sum()),
+        "solves": int(len(t)),
+    }
+
+
+def run(args):
+    out = args.out
+    os.makedirs(out, exist_ok=True)
+    horizons = [5, 20] if args.quick else [5, 10, 20, 50, 100]
+    warmup, counted, block = (10, 40, 10) if args.quick else (20, 200, 20)
+    count = warmup + counted
+    t_start = time.perf_counter()
+    print(f"== problems (N = {horizons}, {count} solves each)", flush=True)
+    paths = make_problems(args.bin, out, horizons, count)
+    problems = {}
+    for n, p in paths.items():
+        with open(p) as f:
+            problems[n] = json.load(f)
+    plist = [paths[n] for n in horizons]
+
+    print("== starting solver processes (acados generates and compiles its solvers)", flush=True)
+    ours_argv = [args.bin, "serve", *plist]
+    if args.qp_solver:
+        ours_argv += ["--qp-solver", args.qp_solver]
+    acados_root = os.path.join(HERE, ".acados-root")
+    env = dict(os.environ, ACADOS_SOURCE_DIR=acados_root,
+               LD_LIBRARY_PATH=os.path.join(acados_root, "lib"))
+    procs = {
+        "ours": Proc("ours", ours_argv),
+        "casadi": Proc("casadi", [os.path.join(HERE, ".venv-casadi/bin/python"),
+                                  os.path.join(HERE, "peer_casadi.py"), *plist]),
+        "acados": Proc("acados", [os.path.join(HERE, ".venv-acados/bin/python"),
+                                  os.path.join(HERE, "peer_acados.py"),
+                                  os.path.join(out, "acados"), *plist], env=env),
+    }
+    ours_settings = procs["ours"].ready.get("settings", {})
+    print(f"  acados build/load {procs['acados'].ready.get('build_s', 0):.1f} s", flush=True)
+
+    results = {k: {} for k, _, _ in TOOLS}
+    activity = {}
+    crosscheck = {}
+    for n in horizons:
+        answers = {k: {"times_us": [], "iterations": [], "converged": [], "u": []} for k, _, _ in TOOLS}
+        t_n = time.perf_counter()
+        for b, start in enumerate(range(0, count, block)):
+            order = TOOLS[b % len(TOOLS):] + TOOLS[: b % len(TOOLS)]
+            for key, proc, mode in order:
+                a = procs[proc].ask({"n": n, "mode": mode, "start": start, "count": block})
+                for f in answers[key]:
+                    answers[key][f].extend(a[f])
+        cost_fn = O.cost_function(problems[n], n)
+        for key, _, _ in TOOLS:
+            results[key][str(n)] = score(problems[n], answers[key], warmup, cost_fn)
+        activity[str(n)] = problems[n]["activity"]
+        # Independent check of the reference: IPOPT at 1e-10, cold, every 20th solve.
+        cc = procs["casadi"].ask({"op": "crosscheck", "n": n, "every": 20 if not args.quick else 25})
+        errs, cerrs = [], []
+        for i, u in zip(cc["index"], cc["u"]):
+            s = problems[n]["solves"][i]
+            errs.append(float(np.max(np.abs(np.array(u[:6]) - s["u"][:6]))) / problems[n]["u_max"])
+            j = float(cost_fn(np.array(s["x0"]), O.refs_window(problems[n], i), O.plan_matrix(u, n))[0])
+            cerrs.append(abs(j - s["cost"]) / s["cost"])
+        crosscheck[str(n)] = {"solves": len(errs), "u0_err_max": max(errs),
+                              "cost_rel_err_max": max(cerrs), "ipopt_converged": all(cc["converged"])}
+        print(f"  N={n}: {time.perf_counter() - t_n:.1f} s", flush=True)
+
+    print("== closed loop, Case I", flush=True)
+    cl_argv = [args.bin, "closed-loop", "--reps", "1" if args.quick else "3"]
+    if args.qp_solver:
+        cl_argv += ["--qp-solver", args.qp_solver]
+    cl = json.loads(subprocess.run(cl_argv, check=True, capture_output=True, text=True).stdout)
+    ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
+    ac = procs["acados"].ask({"op": "closed_loop", "ocp": ocp_cl, "refs": cl["refs"], "x0": cl["uuv0"]})
+    for p in procs.values():
+        p.close()
+    runs = cl["runs"]
+    closed = {
+        "etqmpc": runs["etqmpc"]["controller_cpu_s_per_sim_s"],
+        "mpc": runs["mpc"]["controller_cpu_s_per_sim_s"],
+        "acados_rti_every_step": ac["solver_cpu_s_per_sim_s"],
+        "etqmpc_exact": runs["etqmpc_exact"]["controller_cpu_s_per_sim_s"],
+        "mpc_exact": runs["mpc_exact"]["controller_cpu_s_per_sim_s"],
+    }
+    inner = None
+    if args.inner and os.path.exists(args.inner):
+        with open(args.inner) as f:
+            inner = json.load(f)
+    summary = {
+        "solve_time_us": results,
+        "closed_loop_cpu_s_per_sim_s": closed,
+        "closed_loop_detail": {"ours": runs, "acados_rti_every_step": ac},
+        "inner_us": inner,
+        "activity": activity,
+        "reference_crosscheck_ipopt_1e-10": crosscheck,
+        "ours_settings": ours_settings,
+        "qp_solver": ours_settings.get("qp_solver", "clarabel (no qp_solver setting in this build)"),
+        "machine": machine(),
+        "quick": bool(args.quick),
+        "warmup": warmup,
+        "counted_solves": counted,
+        "bench_wall_s": time.perf_counter() - t_start,
+        "casadi_version": procs["casadi"].ready.get("version"),
+    }
+    with open(os.path.join(out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    print_table(summary, horizons)
+    print(f"\nwrote {os.path.join(out, 'summary.json')} ({summary['bench_wall_s']:.0f} s)")
+
+
+def machine():
+    cpu = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "loadavg_at_end": os.getloadavg()}
+
+
+def print_table(s, horizons):
+    r = s["solve_time_us"]
+    print("\nPer solve (us; median / p99; iterations median; u0_err = max |u0-u0_ref|/Umax;"
+          " cost = max rel. cost error)")
+    hdr = f"{'tool':14}" + "".join(f"{'N=' + str(n):>34}" for n in horizons)
+    print(hdr)
+    for key, _, _ in TOOLS:
+        row = f"{key:14}"
+        for n in horizons:
+            d = r[key][str(n)]
+            row += f"{d['median']:>9.0f}/{d['p99']:>7.0f} it{d['iterations']:>4.1f} " \
+                   f"u{d['u0_err']:>7.1e} c{d['cost_rel_err']:.0e}"
+        print(row)
+    print("\nRatios of medians (ours / peer)")
+    for ours, peers in (("ours_sqp", ["acados_sqp", "casadi_sqp", "casadi_ipopt"]),
+                        ("ours_rti", ["acados_rti"])):
+        for p in peers:
+            print(f"{ours + ' / ' + p:28}" + "".join(
+                f"{r[ours][str(n)]['median'] / r[p][str(n)]['median']:>9.2f}" for n in horizons))
+    for key in ("ours_sqp", "ours_rti", "acados_sqp", "acados_rti"):
+        a, b = r[key][str(horizons[0])]["median"], r[key][str(horizons[-1])]["median"]
+        print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x")
+    c = s["closed_loop_cpu_s_per_sim_s"]
+    print("\nClosed loop, Case I: controller CPU s per simulated s")
+    for k, v in c.items():
+        print(f"  {k:24} {v:.4f}")
+    print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}")
+    e = s["closed_loop_detail"]["ours"]["etqmpc"]
+    print(f"  ETQMPC whole 20 s run: {e['whole_run_wall_s']:.3f} s = {e['realtime_factor']:.0f}x real time")
+    if s["inner_us"]:
+        print("\nInner pieces (median us):", json.dumps(s["inner_us"].get("median_us", s["inner_us"])))
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--qp-solver", default=None)
+    ap.add_argument("--inner", default=None)
+    run(ap.parse_args())
