@@ -9,7 +9,7 @@ BENCH_PY311 ?= python3
 BENCH_PY312 ?= $(shell command -v python3.12 2>/dev/null || echo $(HOME)/.pyenv/versions/3.12.1/bin/python3.12)
 BENCH_ACADOS_PKG = $(BENCH_DIR)/.venv-acados/lib/python3.12/site-packages/acados
 
-.PHONY: bench bench-venvs bench-inner
+.PHONY: bench bench-venvs bench-inner bench-test
 
 $(BENCH_DIR)/.venv-casadi/.installed: $(BENCH_DIR)/requirements-casadi.txt
 	$(BENCH_PY311) -m venv $(BENCH_DIR)/.venv-casadi
@@ -41,3 +41,8 @@ bench: bench-venvs
 	  --bin target/release/etqmpc-bench --out $(BENCH_OUT) --inner $(BENCH_OUT)/inner.json \
 	  $(if $(BENCH_QUICK),--quick) $(if $(BENCH_QP_SOLVER),--qp-solver $(BENCH_QP_SOLVER)) && \
 	echo "make bench: $$(( $$(date +%s) - start )) s"
+
+# Correctness smoke test of the problem definitions (CasADi vs ours at N = 5).
+bench-test: $(BENCH_DIR)/.venv-casadi/.installed
+	$(CARGO) build --release -p etqmpc-bench
+	$(BENCH_DIR)/.venv-casadi/bin/python -m pytest -q $(BENCH_DIR)/test_problem.py

@@ -32,6 +32,11 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import ocp as O  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+# CasADi sqpmethod + qrqp takes 0.4 s per solve at N = 50 and 4 s at N = 100 (measured
+# here): 220 solves would take 15 min alone. At those horizons it runs the first
+# SLOW_SOLVES solves only (the summary's "solves" says how many were counted).
+SLOW = {"casadi_sqp": 50}
+SLOW_SOLVES = 60
 TOOLS = [  # (summary key, process, mode)
     ("ours_sqp", "ours", "sqp"),
     ("ours_rti", "ours", "rti"),
@@ -168,6 +173,8 @@ def run(args):
         for b, start in enumerate(range(0, count, block)):
             order = TOOLS[b % len(TOOLS):] + TOOLS[: b % len(TOOLS)]
             for key, proc, mode in order:
+                if key in SLOW and n >= SLOW[key] and start >= max(SLOW_SOLVES, warmup + block):
+                    continue
                 a = procs[proc].ask({"n": n, "mode": mode, "start": start, "count": block})
                 for f in answers[key]:
                     answers[key][f].extend(a[f])

@@ -177,8 +177,9 @@ def crosscheck(problem, every):
     """IPOPT at tol 1e-10 from a cold start on every `every`-th replay solve: an
     independent check of the reference solution (ours at kkt 1e-10)."""
     out = {"index": [], "u": [], "converged": []}
+    s = Solver(problem, "ipopt", tol=1e-10)
     for i in range(0, len(problem["solves"]), every):
-        s = Solver(problem, "ipopt", tol=1e-10)
+        s.guess = None  # cold: zero thrust rolled out from x0
         r = s.solve(i)
         out["index"].append(i)
         out["u"].append(r["u"])
