@@ -8,7 +8,8 @@
 //! `cargo bench -p controller --bench inner`
 
 use controller::model::{InputJacobian, State, StateJacobian};
-use controller::nmpc::qp::{Linearization, StageQp};
+use controller::nmpc::qp::{ClarabelQp, Linearization, QpData, QpSolution};
+use controller::nmpc::riccati::RiccatiQp;
 use controller::nmpc::{Nmpc, NmpcSettings};
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::thrusters::{Thrust, Wrench};
@@ -114,7 +115,6 @@ fn main() {
             horizon: n,
             ..Default::default()
         };
-        let mut qp = StageQp::new(&settings);
         let zero = Thrust::zeros();
         let lin = Linearization {
             x0: &x0,
@@ -127,12 +127,23 @@ fn main() {
             u_prev: &zero,
             u_max: model.thrusters().u_max(),
         };
-        qp.setup(&lin).expect("QP sets up");
+        let mut data = QpData::new(&settings);
+        data.fill(&settings, &lin);
+        let mut sol = QpSolution::new(n);
         let reps = if n >= 100 { 3 } else { 20 };
+        let mut clarabel = ClarabelQp::new(&settings);
+        clarabel.setup(&data).expect("QP sets up");
         put(
             &format!("qp_clarabel_n{n}"),
             time_us(15, reps, || {
-                black_box(qp.solve(&lin));
+                black_box(clarabel.solve(&data, &mut sol));
+            }),
+        );
+        let mut riccati = RiccatiQp::new(&settings);
+        put(
+            &format!("qp_riccati_n{n}"),
+            time_us(15, reps, || {
+                black_box(riccati.solve(&data, &mut sol));
             }),
         );
         let (mut rti, x0) = setup(n, true);
