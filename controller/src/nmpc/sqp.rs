@@ -347,12 +347,11 @@ impl Nmpc {
             let cost_before = self.cost(&self.xs, &self.us, u_prev);
             info.terminal_slack = self.step.st.max(0.0);
             info.box_slack = self.step.max_box_slack();
-            let alpha = if self.settings.line_search {
-                self.line_search()
+            if self.settings.line_search {
+                self.line_search(x0, u_prev, cost_before);
             } else {
-                1.0
-            };
-            self.apply_step(alpha);
+                self.apply_step(1.0);
+            }
             let cost_after = self.cost(&self.xs, &self.us, u_prev);
             let measure = defect.max((cost_after - cost_before).abs() / cost_before.max(1.0));
             info.kkt = measure;
@@ -408,35 +407,36 @@ impl Nmpc {
         }
     }
 
-    /// Backtracking on the l1 merit `J + mu sum |defects|`.
-    fn line_search(&mut self) -> f64 {
-        const MU: f64 = 1e6;
-        let u_prev = Thrust::zeros();
-        let merit = |nm: &Nmpc, xs: &[State], us: &[Thrust]| {
-            let mut viol = 0.0;
-            for k in 0..nm.settings.horizon {
-                let f = nm
-                    .model
-                    .rk4(&xs[k], &us[k], &Wrench::zeros(), nm.settings.dt);
-                viol += (f - xs[k + 1]).abs().sum();
-            }
-            nm.cost(xs, us, &u_prev) + MU * viol
-        };
-        let phi0 = merit(self, &self.xs, &self.us);
+    /// Backtracking on the thrust step with the states rolled out on the model,
+    /// so every trial is dynamically feasible and is judged by the true objective.
+    /// On the rolled-out guess the multiple-shooting QP equals the condensed
+    /// single-shooting one, so the full step is the Gauss-Newton step and is
+    /// accepted wherever the model is accurate; an l1 merit on the defects would
+    /// reject it near the solution (the Maratos effect) and crawl. Falls back to
+    /// the smallest step if no trial decreases the cost (the QP's own accuracy).
+    fn line_search(&mut self, x0: &State, u_prev: &Thrust, cost_before: f64) {
+        let u_max = self.model.thrusters().u_max();
         let mut alpha = 1.0;
-        for _ in 0..8 {
-            for k in 0..self.xs.len() {
-                self.trial_xs[k] = self.xs[k] + self.step.dx[k] * alpha;
-            }
+        for attempt in 0..8 {
             for k in 0..self.us.len() {
-                self.trial_us[k] = self.us[k] + self.step.du[k] * alpha;
+                self.trial_us[k] =
+                    (self.us[k] + self.step.du[k] * alpha).map(|v| v.clamp(-u_max, u_max));
             }
-            if merit(self, &self.trial_xs, &self.trial_us) <= phi0 {
-                return alpha;
+            rollout(
+                &self.model,
+                self.settings.dt,
+                x0,
+                &self.trial_us,
+                &mut self.trial_xs,
+            );
+            let trial = self.cost(&self.trial_xs, &self.trial_us, u_prev);
+            if trial <= cost_before || attempt == 7 {
+                break;
             }
             alpha *= 0.5;
         }
-        alpha
+        self.us.copy_from_slice(&self.trial_us);
+        self.xs.copy_from_slice(&self.trial_xs);
     }
 
     /// The objective of the softened NLP for a state/thrust sequence against the
