@@ -1,7 +1,6 @@
-"""Command line: ``plant_mujoco open-loop | render | calibrate`` (also ``python -m plant_mujoco``).
+"""Command line: ``plant_mujoco dock | open-loop | render | calibrate`` (also ``python -m plant_mujoco``).
 
-The closed-loop ``dock`` command (fmpy master for the controller FMU) comes with the
-FMU; it is not registered until it works.
+``dock`` runs the controller FMU against the MuJoCo plant in closed loop (master.py).
 """
 
 from __future__ import annotations
@@ -58,18 +57,54 @@ def existing_file(text: str) -> Path:
     return p
 
 
-def _add_plant_options(p: argparse.ArgumentParser) -> None:
+def fmu_file(text: str) -> Path:
+    """argparse type: an existing FMI 2.0 co-simulation FMU with the SPEC §10 variables."""
+    from .controller_fmu import FmuError, check_fmu_file
+
+    try:
+        check_fmu_file(Path(text))
+    except FmuError as e:
+        raise argparse.ArgumentTypeError(str(e)) from e
+    return Path(text)
+
+
+def control_step_divisor(text: str) -> float:
+    """argparse type: a MuJoCo timestep in [1e-4, 0.01] s that divides the 0.01 s control step."""
+    from .master import TICK
+
+    v = bounded(1e-4, TICK, "s")(text)
+    n = round(TICK / v)
+    if abs(n * v - TICK) > 1e-9 * TICK:
+        raise argparse.ArgumentTypeError(f"needs a step that divides the {TICK:g} s control step "
+                                         f"(e.g. 0.01, 0.005, 0.002, 0.001), got {text!r}")
+    return v
+
+
+def _add_plant_options(p: argparse.ArgumentParser, timestep_type=None) -> None:
     p.add_argument("--fidelity", choices=FIDELITIES, default="fluid",
                    help="fluid: MuJoCo fluid model, 6 DOF (default); matched: SPEC §2 4-DOF model")
     p.add_argument("--current", type=vector(3, 3.0, "m/s"), default=(0.0, 0.0, 0.0),
                    help="sea current, NED m/s, e.g. 0.2,0.1,0 (|c| <= 3)")
-    p.add_argument("--timestep", type=bounded(1e-4, 0.01, "s"), default=0.002,
+    p.add_argument("--timestep", type=timestep_type or bounded(1e-4, 0.01, "s"), default=0.002,
                    help="MuJoCo time step, s (default 0.002)")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="plant_mujoco", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+
+    dk = sub.add_parser("dock", help="closed loop: the controller FMU docks the UUV in the MuJoCo plant")
+    dk.add_argument("--fmu", type=fmu_file, required=True, help="controller FMU (target/fmu/etqmpc.fmu)")
+    dk.add_argument("--case", type=int, choices=(1, 2), default=1,
+                    help="SPEC §9: 1 no disturbance, 2 a 100 N current force per NED axis (default 1)")
+    dk.add_argument("--out", type=Path, required=True, help="folder for trajectory.csv, summary.json, PNGs")
+    _add_plant_options(dk, timestep_type=control_step_divisor)
+    dk.add_argument("--controller", choices=("etqmpc", "mpc", "bsc"), default="etqmpc",
+                    help="the FMU's control law (default etqmpc)")
+    dk.add_argument("--duration", type=bounded(0.01, 600, "s"), default=20.0,
+                    help="simulated time, s (default 20)")
+    dk.add_argument("--no-render", action="store_true", help="no PNG renders")
+    dk.add_argument("--quiet", action="store_true", help="no progress bar")
 
     ol = sub.add_parser("open-loop", help="replay a thrust CSV (t,u1..u6) through the plant")
     ol.add_argument("--thrust", type=existing_file, required=True, help="CSV with header t,u1,...,u6 (N)")
@@ -108,21 +143,37 @@ def _open_loop(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .render import render_frames
+    from .render import docking_samples, render_frames
 
-    traj = read_trajectory_csv(args.trajectory)
-    n = len(traj["t"])
-    docked = np.flatnonzero(traj["docked"] > 0.5)
-    picks = {"start": 0, "middle": n // 2, "capture": int(docked[0]) if docked.size else n - 1}
-    state_cols = ("x", "y", "z", "psi", "u", "v", "w", "r")
-    samples = {
-        label: (traj["t"][i], np.array([traj[c][i] for c in state_cols]), traj["roll"][i], traj["pitch"][i])
-        for label, i in picks.items()
-    }
+    samples = docking_samples(read_trajectory_csv(args.trajectory))
     plant = Plant(PlantConfig(scene=SceneConfig(fidelity=args.fidelity)))
     plant.reset()
     for path in render_frames(plant, samples, args.out, camera=args.camera, size=(args.width, args.height)):
         print(path)
+    return 0
+
+
+def _dock(args: argparse.Namespace) -> int:
+    from .master import ClosedLoopError, DockRunConfig, run_dock, text_progress_line, write_outputs
+
+    config = DockRunConfig(fmu=args.fmu, case=args.case, fidelity=args.fidelity, current_ned=args.current,
+                           duration=args.duration, timestep=args.timestep, controller=args.controller)
+    try:
+        run = run_dock(config, progress=None if args.quiet else text_progress_line)
+    except ClosedLoopError as e:
+        if not args.quiet:
+            sys.stderr.write("\n")
+        write_outputs(e.run, args.out, render=False)
+        print(f"plant_mujoco dock: error: {e} (partial run written to {args.out})", file=sys.stderr)
+        return 1
+    s = write_outputs(run, args.out, render=not args.no_render)
+    capture = "never" if s["capture_time_s"] is None else f"{s['capture_time_s']:.2f} s"
+    print(f"MuJoCo {s['fidelity']} plant, Case {s['case']}, {s['controller']} FMU: "
+          f"{'docked' if s['docked'] else 'NOT docked'} (capture {capture})")
+    print(f"  final position error {100 * s['final_position_error']:.2f} cm, velocity error "
+          f"{100 * s['final_velocity_error']:.2f} cm/s, solves {s['solves']}, max |thrust| {s['max_abs_thrust']:.1f} N, "
+          f"max roll {s['max_roll_deg']:.2f} deg, pitch {s['max_pitch_deg']:.2f} deg, wall {s['wall_time_s']:.1f} s")
+    print(f"  {s['render_note'] or 'renders: ' + ', '.join(s['renders'])}; results in {args.out}/")
     return 0
 
 
@@ -135,7 +186,7 @@ def _calibrate(_args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handlers = {"open-loop": _open_loop, "render": _render, "calibrate": _calibrate}
+    handlers = {"dock": _dock, "open-loop": _open_loop, "render": _render, "calibrate": _calibrate}
     try:
         return handlers[args.command](args)
     except (PlantError, CsvFormatError, ValueError) as e:

@@ -5,7 +5,6 @@ Constant depth and heading, constant body velocity [u_m, v_m]; all NED.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,11 +12,17 @@ import numpy as np
 from .frames import wrap_angle, yaw_rotation
 
 
+#: SPEC §9's dock heading pi/3 as the controller has it (Rust's FRAC_PI_3, the double
+#: nearest pi/3). ``math.pi / 3`` is one ulp below it; the bang-bang NMPC turns that
+#: 2e-16 rad into a different run, so the plant and the controller FMU share this value.
+DOCK_HEADING = 1.0471975511965979
+
+
 @dataclass(frozen=True)
 class HovMotion:
     """O's pose at t = 0 (NED x, y, z in m, heading psi in rad) and body velocity (m/s)."""
 
-    pose0: tuple[float, float, float, float] = (8.0, 4.0, 3.0, math.pi / 3)
+    pose0: tuple[float, float, float, float] = (8.0, 4.0, 3.0, DOCK_HEADING)
     body_velocity: tuple[float, float] = (0.5, 0.0)
 
     def validate(self) -> None:

@@ -28,6 +28,21 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
     Path(path).write_bytes(png)
 
 
+STATE_COLUMNS = ("x", "y", "z", "psi", "u", "v", "w", "r")
+
+
+def docking_samples(traj: Mapping[str, np.ndarray]) -> dict[str, tuple[float, np.ndarray, float, float]]:
+    """start, middle and capture (first docked row, else the last) of a trajectory table."""
+    n = len(traj["t"])
+    docked = np.flatnonzero(traj["docked"] > 0.5)
+    picks = {"start": 0, "middle": n // 2, "capture": int(docked[0]) if docked.size else n - 1}
+    return {
+        label: (float(traj["t"][i]), np.array([traj[c][i] for c in STATE_COLUMNS]),
+                float(traj["roll"][i]), float(traj["pitch"][i]))
+        for label, i in picks.items()
+    }
+
+
 def render_frames(
     plant: Plant,
     samples: Mapping[str, tuple[float, np.ndarray, float, float]],

@@ -47,19 +47,23 @@ def read_thrust_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return t, data[:, 1:]
 
 
-def write_trajectory_csv(path: Path, rows: list[list[float]]) -> None:
+def write_trajectory_csv(path: Path, rows: list[list[float]], columns: tuple[str, ...] = TRAJECTORY_COLUMNS) -> None:
+    """Rows of `columns` (TRAJECTORY_COLUMNS, or a closed-loop table that starts with them)."""
+    if columns[: len(TRAJECTORY_COLUMNS)] != TRAJECTORY_COLUMNS:
+        raise ValueError("a trajectory table must start with TRAJECTORY_COLUMNS")
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(TRAJECTORY_COLUMNS)
+        writer.writerow(columns)
         for row in rows:
             writer.writerow([f"{v:.9g}" for v in row])
 
 
 def read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
+    """Column name -> values of a trajectory CSV (open loop, or closed loop with more columns)."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
-        header = next(reader, [])
-        if tuple(header) != TRAJECTORY_COLUMNS:
+        header = tuple(next(reader, []))
+        if header[: len(TRAJECTORY_COLUMNS)] != TRAJECTORY_COLUMNS:
             raise CsvFormatError(f"{path}: not a plant_mujoco trajectory (header {','.join(header)})")
         data = np.array([[float(v) for v in row] for row in reader if row])
-    return {name: data[:, i] for i, name in enumerate(TRAJECTORY_COLUMNS)}
+    return {name: data[:, i] for i, name in enumerate(header)}
