@@ -51,11 +51,5 @@ def test_bad_thrust_csv_is_reported(tmp_path, capsys):
     assert "constant step" in capsys.readouterr().err
 
 
-def test_no_dock_command_until_the_fmu_exists(capsys):
-    with pytest.raises(SystemExit):
-        main(["dock"])
-    assert "invalid choice" in capsys.readouterr().err
-
-
 def test_trajectory_columns_lead_with_the_spec_state():
     assert TRAJECTORY_COLUMNS[:9] == ("t", "x", "y", "z", "psi", "u", "v", "w", "r")

@@ -1,0 +1,76 @@
+"""`matched` MuJoCo plant against the Rust nominal model (SPEC §2, RK4 at 0.01 s in
+`etqmpc dock`), open loop with the thrust the Case I ETQMPC run recorded.
+
+The replay is re-synchronised to the Rust state every SEGMENT ticks (1 s). Free running,
+it cannot match over 20 s with any integrator: at 2 m/s the open-loop yaw dynamics are
+unstable (the Munk moment (M22 - M11) u v, e-folding in well under a second), so a
+1e-3 rad/s difference at t = 6 s becomes metres by t = 8 s (measured: about 10 m at both
+timesteps). Over 1 s segments the difference is what the two integrators make of the
+same model, and it shrinks with the MuJoCo timestep."""
+
+import csv
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from fmu_common import ETQMPC_CLI
+from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
+
+STATE = ("x", "y", "z", "psi", "u", "v", "w", "r")
+DT = 0.01
+SEGMENT = 100  # ticks between re-synchronisations (1 s)
+# Far from the UUV: no cradle contact, so only the hydrodynamics are compared.
+FAR = HovMotion(pose0=(1e3, 1e3, 1e3, 0.0), body_velocity=(0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def rust_case1(tmp_path_factory):
+    assert ETQMPC_CLI.is_file(), f"{ETQMPC_CLI} is missing: run `make build` (make test does)"
+    out = tmp_path_factory.mktemp("rust_case1_thrust")
+    subprocess.run([str(ETQMPC_CLI), "dock", "--case", "1", "--controller", "etqmpc", "--out", str(out)],
+                   check=True, capture_output=True)
+    with open(out / "etqmpc.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    x = np.array([[float(r[n]) for n in STATE] for r in rows])
+    thrust = np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows])
+    assert x.shape == (2000, 8) and np.abs(thrust).max() > 400  # the saturated, bang-bang sequence
+    return x, thrust
+
+
+def differences(timestep, x_ref, thrust):
+    """Max position (m) and heading (deg) difference over the 20 s, state k against row k,
+    the plant put at the Rust state at the start of every SEGMENT."""
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity="matched", timestep=timestep)))
+    xs = [plant.reset(x_ref[0], FAR).x]
+    for k, u in enumerate(thrust[:-1]):
+        if k % SEGMENT == 0:
+            plant.set_state(x_ref[k], k * DT)
+        xs.append(plant.step(u, DT).x)
+    e = np.array(xs) - x_ref
+    pos = float(np.linalg.norm(e[:, :3], axis=1).max())
+    psi = float(np.abs((e[:, 3] + math.pi) % (2 * math.pi) - math.pi).max())
+    return pos, math.degrees(psi)
+
+
+@pytest.fixture(scope="module")
+def coarse(rust_case1):
+    return differences(0.01, *rust_case1)
+
+
+def test_matched_follows_the_rust_model_at_dt_0_01(coarse):
+    pos, psi = coarse
+    print(f"matched (timestep 0.01 s) vs Rust RK4: max position difference {100 * pos:.2f} cm, heading {psi:.3f} deg")
+    # The issue's bounds (observed 0.24 cm, 0.55 deg). A 10 % error in one added mass or
+    # damping coefficient moves 1 s of this saturated sequence by centimetres and degrees.
+    assert pos < 0.15 and psi < 3.0
+
+
+def test_difference_shrinks_with_the_mujoco_timestep(coarse, rust_case1):
+    fine = differences(0.002, *rust_case1)
+    print(f"matched (timestep 0.002 s) vs Rust RK4: max position difference {100 * fine[0]:.2f} cm, "
+          f"heading {fine[1]:.3f} deg (ratios {coarse[0] / fine[0]:.1f}, {coarse[1] / fine[1]:.1f})")
+    # First-order semi-implicit Euler: 5x smaller steps, ~5x smaller differences
+    # (required 4x; observed 4.8x and 4.6x). A modelling difference would not shrink.
+    assert fine[0] < coarse[0] / 4 and fine[1] < coarse[1] / 4
