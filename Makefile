@@ -25,20 +25,23 @@ RESULTS ?= results
 # The main job: plan the docking, run the paper's two cases with every controller
 # (tables beside the paper's), the trigger-level sweep and the design study.
 demo: build fmu py-venv
-	@echo "== [1/6] Case I docking reference"
+	@echo "== [1/7] Case I docking reference"
 	$(RELEASE_BIN) plan --case 1
-	@echo "== [2/6] Case I: ETQMPC, MPC, BSC (quantized and exact feedback)"
+	@echo "== [2/7] Case I: ETQMPC, MPC, BSC (quantized and exact feedback)"
 	$(RELEASE_BIN) dock --case 1 --controller all --out $(RESULTS)/case1
-	@echo "== [3/6] Case II: the same under a 100 N current"
+	@echo "== [3/7] Case II: the same under a 100 N current"
 	$(RELEASE_BIN) dock --case 2 --controller all --out $(RESULTS)/case2
-	@echo "== [4/6] Trigger level sigma against solves and MSE (Figs. 11, 18)"
+	@echo "== [4/7] Trigger level sigma against solves and MSE (Figs. 11, 18)"
 	$(RELEASE_BIN) sweep --case 1 --sigma 0.001,0.002,0.006,0.01,0.02 --out $(RESULTS)/sweep1
 	$(RELEASE_BIN) sweep --case 2 --sigma 0.001,0.002,0.006,0.01,0.02 --out $(RESULTS)/sweep2
-	@echo "== [5/6] Quantizer frame, input-rate weight and trigger weight"
+	@echo "== [5/7] Quantizer frame, input-rate weight and trigger weight"
 	$(RELEASE_BIN) study --case 1 --out $(RESULTS)/study1
 	$(RELEASE_BIN) study --case 2 --out $(RESULTS)/study2
-	@echo "== [6/6] The controller and plant FMUs in closed loop in fmpy (Case I)"
+	@echo "== [6/7] The controller and plant FMUs in closed loop in fmpy (Case I)"
 	$(VENV)/bin/python fmu/examples/fmpy_closed_loop.py --case 1 --fmu-dir target/fmu
+	@echo "== [7/7] The controller FMU against the MuJoCo fluid plant (Case II, renders)"
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/plant_mujoco dock --fmu target/fmu/etqmpc.fmu --case 2 \
+		--fidelity fluid --out $(RESULTS)/mujoco_case2
 	@echo "== done: results in $(RESULTS)/"
 
 lint:
