@@ -4,15 +4,26 @@
 use crate::scenario::Scenario;
 use std::path::Path;
 
-/// Read a scenario file (`.toml` or `.json`) over the defaults of `base`.
-/// Keys absent from the file keep the built-in (paper) defaults.
+/// Read a scenario file (`.toml` or `.json`). Keys absent from the file keep the
+/// built-in defaults of the file's `case` (1 if absent): the paper's values, and
+/// for `case = 2` the Case II current.
 pub fn load_scenario(path: &Path) -> Result<Scenario, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let scenario: Scenario = match ext {
-        "toml" => toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?,
-        "json" => serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?,
+    let (mut scenario, sets_current): (Scenario, bool) = match ext {
+        "toml" => {
+            let err = |e: toml::de::Error| format!("{}: {e}", path.display());
+            let table: toml::Table = toml::from_str(&text).map_err(err)?;
+            let has = table.contains_key("current_force");
+            (toml::from_str(&text).map_err(err)?, has)
+        }
+        "json" => {
+            let err = |e: serde_json::Error| format!("{}: {e}", path.display());
+            let value: serde_json::Value = serde_json::from_str(&text).map_err(err)?;
+            let has = value.get("current_force").is_some();
+            (serde_json::from_value(value).map_err(err)?, has)
+        }
         _ => {
             return Err(format!(
                 "{}: unknown file type `.{ext}`; use .toml or .json",
@@ -20,6 +31,13 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, String> {
             ))
         }
     };
+    // `case` picks the built-in scenario whose defaults the file overrides: a
+    // file saying `case = 2` and nothing about the current gets Case II's.
+    if !sets_current {
+        if let Ok(base) = Scenario::case(scenario.case) {
+            scenario.current_force = base.current_force;
+        }
+    }
     scenario
         .validate()
         .map_err(|e| format!("{}: {e}", path.display()))?;
@@ -44,6 +62,16 @@ mod tests {
         assert_eq!(s.case, 2);
         assert_eq!(s.controller.trigger.sigma, 0.01);
         assert_eq!(s.controller.nmpc.horizon, 5);
+    }
+
+    #[test]
+    fn case_two_file_gets_the_case_two_current() {
+        let s = load("c2.toml", "case = 2\n").unwrap();
+        assert_eq!(s.current_force, [100.0; 3]);
+        let s = load("c2b.json", r#"{"case": 2, "current_force": [0, 0, 0]}"#).unwrap();
+        assert_eq!(s.current_force, [0.0; 3]);
+        let s = load("c1.toml", "duration = 1.0\n").unwrap();
+        assert_eq!(s.current_force, [0.0; 3]);
     }
 
     #[test]
