@@ -148,9 +148,17 @@ pub struct ControllerStats {
     pub terminal_slack_active: u64,
     /// SQP iterations summed over solves.
     pub sqp_iterations: u64,
+    /// Wall time of all solves together, microseconds (always kept; never affects
+    /// outputs).
+    pub solve_time_total_us: f64,
+    /// Longest single solve, microseconds (always kept).
+    pub solve_time_max_us: f64,
     /// Wall time of each solve, microseconds (for the report; never affects outputs).
+    /// Per-solve history: recorded only while [`DockingController::set_history`] is
+    /// on (the default), so that a long-running host can keep memory constant.
     pub solve_time_us: Vec<f64>,
-    /// Tick indices at which a solve started, with their cause.
+    /// Tick indices at which a solve started, with their cause (history, as
+    /// `solve_time_us`).
     pub triggers: Vec<(u64, TriggerCause)>,
     /// Measurement-guard counters (lost, frozen, rejected, re-acquired, dead-reckoned).
     pub measurement: GuardStats,
@@ -175,6 +183,8 @@ pub struct DockingController {
     /// The state the law used at the previous tick (dead reckoning starts from it).
     x_used: State,
     solver_faults: SolverFaults,
+    /// Record the per-solve history in `stats` (see [`DockingController::set_history`]).
+    history: bool,
 }
 
 impl DockingController {
@@ -209,7 +219,18 @@ impl DockingController {
                 .map_err(|e| e.within("measurement"))?,
             x_used: *uuv0,
             solver_faults: SolverFaults::default(),
+            history: true,
         })
+    }
+
+    /// Keep (`true`, the default) or stop keeping the per-solve history
+    /// (`ControllerStats::solve_time_us`, `triggers`), which grows by one entry per
+    /// solve. Counters and the solve-time total and maximum are kept either way.
+    /// The scenario runner keeps it for its metrics; the FMU turns it off so that
+    /// its memory stays flat over runs of any length (issue #7 soak). Turning it
+    /// off leaves what was recorded so far in place.
+    pub fn set_history(&mut self, on: bool) {
+        self.history = on;
     }
 
     pub fn kind(&self) -> ControllerKind {
@@ -345,7 +366,9 @@ impl DockingController {
         if let Some(cause) = cause {
             out.cause = Some(cause);
             self.stats.solves += 1;
-            self.stats.triggers.push((self.tick, cause));
+            if self.history {
+                self.stats.triggers.push((self.tick, cause));
+            }
             let dt = self.dt();
             for (j, r) in self.nmpc.references_mut().iter_mut().enumerate() {
                 *r = self.plan.reference(t + j as f64 * dt);
@@ -356,9 +379,12 @@ impl DockingController {
                 Some(failure) => Err(failure),
                 None => self.nmpc.solve(x_q, &self.u_prev, shift),
             };
-            self.stats
-                .solve_time_us
-                .push(started.elapsed().as_secs_f64() * 1e6);
+            let us = started.elapsed().as_secs_f64() * 1e6;
+            self.stats.solve_time_total_us += us;
+            self.stats.solve_time_max_us = self.stats.solve_time_max_us.max(us);
+            if self.history {
+                self.stats.solve_time_us.push(us);
+            }
             match result {
                 Ok(info) => self.record(&info),
                 Err(_) => {

@@ -174,7 +174,7 @@ fn timed_run(scenario: &Scenario, kind: ControllerKind, exact: bool) -> Result<V
     let loop_wall = wall0.elapsed().as_secs_f64();
     let sim_s = steps as f64 * dt;
     let stats = ctrl.stats();
-    let solve_s: f64 = stats.solve_time_us.iter().sum::<f64>() * 1e-6;
+    let solve_s = stats.solve_time_total_us * 1e-6;
     Ok(json!({
         "controller_cpu_s_per_sim_s": ctrl_cpu / sim_s,
         "controller_wall_s_per_sim_s": ctrl_wall / sim_s,

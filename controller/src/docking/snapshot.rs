@@ -208,6 +208,34 @@ mod tests {
     }
 
     #[test]
+    fn without_history_the_outputs_and_counters_are_the_same_and_nothing_grows() {
+        let s = Scenario::case(2).unwrap();
+        let mut a = fresh(&s, ControllerKind::Etqmpc);
+        let mut b = fresh(&s, ControllerKind::Etqmpc);
+        b.set_history(false);
+        let (ra, _) = run(&s, &mut a, 0, 300, State::from(s.uuv0));
+        let (rb, _) = run(&s, &mut b, 0, 300, State::from(s.uuv0));
+        assert!(ra == rb, "outputs differ without history");
+        let (sa, sb) = (a.stats(), b.stats());
+        assert!(sa.solves > 10);
+        assert_eq!(
+            (sa.solves, sa.sqp_iterations),
+            (sb.solves, sb.sqp_iterations)
+        );
+        assert_eq!(sa.triggers.len() as u64, sa.solves);
+        assert_eq!(sa.solve_time_us.len() as u64, sa.solves);
+        assert!(sb.triggers.is_empty() && sb.solve_time_us.is_empty());
+        // The streaming figures are kept with or without history, and are exact.
+        let total: f64 = sa.solve_time_us.iter().sum();
+        assert!((sa.solve_time_total_us - total).abs() <= 1e-9 * total.max(1.0));
+        assert_eq!(
+            sa.solve_time_max_us,
+            sa.solve_time_us.iter().cloned().fold(0.0, f64::max)
+        );
+        assert!(sb.solve_time_total_us > 0.0 && sb.solve_time_max_us > 0.0);
+    }
+
+    #[test]
     fn a_snapshot_that_does_not_fit_is_refused_and_changes_nothing() {
         let s = Scenario::case(1).unwrap();
         let mut a = fresh(&s, ControllerKind::Etqmpc);

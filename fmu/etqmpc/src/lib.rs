@@ -97,14 +97,18 @@ impl Run {
             u: h[4],
             v: h[5],
         };
-        let ctrl = DockingController::new(kind, &settings, &uuv0, &dock).map_err(|e| match e {
-            Error::Config(c) => format!("{} ({}): {}", fmu_name(&c.field), c.field, c.message),
-            Error::Infeasible(m) => format!(
-                "no docking reference within Td = {} s from the inputs at initialization: {m}",
-                params.td
-            ),
-            Error::Solver(m) => format!("planning the docking reference failed: {m}"),
-        })?;
+        let mut ctrl =
+            DockingController::new(kind, &settings, &uuv0, &dock).map_err(|e| match e {
+                Error::Config(c) => format!("{} ({}): {}", fmu_name(&c.field), c.field, c.message),
+                Error::Infeasible(m) => format!(
+                    "no docking reference within Td = {} s from the inputs at initialization: {m}",
+                    params.td
+                ),
+                Error::Solver(m) => format!("planning the docking reference failed: {m}"),
+            })?;
+        // The per-solve history grows by one entry per solve (several MB over an
+        // hour); the FMU reports only counters, so it keeps memory flat instead.
+        ctrl.set_history(false);
         let thrusters = settings
             .uuv()
             .map_err(|e| e.to_string())?
