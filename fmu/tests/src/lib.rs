@@ -3,6 +3,9 @@
 //! libloading and resolves the 34 Co-Simulation functions, as fmpy or libcosim
 //! would. Nothing here links the FMU crates: the tests see only the binary.
 
+pub mod cosim;
+pub mod fuzz;
+
 use fmi2::types::{signatures as sig, *};
 use libloading::Library;
 use std::collections::HashMap;
