@@ -10,7 +10,7 @@ FMUS := uuv_plant etqmpc
 # Built beside them for the importer tests only (not packed).
 FMU_FIXTURES := panic_fixture
 
-.PHONY: all build demo test lint rust-test fmu clean
+.PHONY: all build demo test lint rust-test fmu fmu-valgrind clean
 
 # The MuJoCo plant's virtual environment and pytest suite (py-venv, py-test).
 include plant_mujoco/plant.mk
@@ -59,10 +59,19 @@ fmu:
 rust-test: fmu
 	$(CARGO) test --workspace --release
 
+# A short FMI misuse fuzz of both FMUs (2,000 calls) and one closed loop of 300
+# steps under valgrind memcheck: any invalid access, uninitialised read or leak
+# fails (issue #7). The full fuzz (120,000 calls) runs in rust-test.
+VALGRIND ?= valgrind
+fmu-valgrind: fmu
+	$(CARGO) build --release -p fmu-tests --bin fmi-fuzz
+	$(VALGRIND) --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,possible \
+		-q target/release/fmi-fuzz 2000 7 300
+
 # The FMU cross-tool tests (tests/python/test_fmu_*.py) need the packed FMUs and the CLI.
 py-test: fmu build
 
-test: lint rust-test py-test
+test: lint rust-test fmu-valgrind py-test
 
 clean:
 	$(CARGO) clean

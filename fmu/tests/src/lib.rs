@@ -8,7 +8,7 @@ pub mod fuzz;
 
 use fmi2::types::{signatures as sig, *};
 use libloading::Library;
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
@@ -78,7 +78,9 @@ pub struct Fmu {
     pub entries: Vec<String>,
     pub model_description: String,
     pub guid: String,
-    vrs: HashMap<String, u32>,
+    /// By name. A BTreeMap, not a HashMap: hashbrown keeps an interior pointer to its
+    /// table, which valgrind reports as "possibly lost" for this process-long static.
+    vrs: BTreeMap<String, u32>,
 }
 
 // SAFETY: the library handle and function pointers are immutable after loading.
