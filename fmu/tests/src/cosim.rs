@@ -49,6 +49,15 @@ impl Cosim {
 
     /// With a constant NED disturbance `[X, Y, Z, N]` on the plant.
     pub fn with_current(dist: [f64; 4]) -> Result<Self, String> {
+        Self::with_setup(dist, |_| Ok(()))
+    }
+
+    /// As [`Cosim::with_current`]; `configure` sets controller parameters in
+    /// InitializationMode.
+    pub fn with_setup(
+        dist: [f64; 4],
+        configure: impl Fn(&Instance) -> Result<(), String>,
+    ) -> Result<Self, String> {
         let controller = Instance::new(Fmu::controller(), "cosim-controller");
         let plant = Instance::new(Fmu::plant(), "cosim-plant");
         for i in [&controller, &plant] {
@@ -60,6 +69,7 @@ impl Cosim {
         let (st, x0) = plant.get(&PLANT_STATE);
         ok("plant start", st, &plant)?;
         ok("uuv inputs", controller.set(&UUV, &x0), &controller)?;
+        configure(&controller)?;
         for i in [&controller, &plant] {
             ok("exit init", i.exit_init(), i)?;
         }

@@ -1,0 +1,147 @@
+//! The soak of issue #7: docking and station-keeping behind the moving HOV through
+//! the controller FMU and the plant FMU (Case II current): one simulated hour of
+//! 0.01 s steps (360,000; about 30 s in release; `FMU_SOAK_STEPS` overrides the
+//! count). Resident memory must stay flat after warm-up (the first 10 %) and the
+//! step time must not grow: the median over all steps and over the steps that ran
+//! an NMPC solve, last 10 % against first 10 %, within a generous factor since the
+//! machine is shared. The vehicle must stay docked.
+
+use controller::scenario::Scenario;
+use fmu_tests::cosim::Cosim;
+use std::time::Instant;
+
+const REF: [&str; 3] = ["ref.x", "ref.y", "ref.z"];
+
+/// Resident set size of this process, bytes (`VmRSS` in /proc/self/status).
+fn rss_bytes() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let kb = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        .expect("VmRSS in /proc/self/status");
+    kb * 1024
+}
+
+fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// Median of `src` sorted in `scratch`, which is allocated before the run: a
+/// fresh copy per report would itself show as resident-memory growth.
+fn median_in(src: &[f64], scratch: &mut Vec<f64>) -> f64 {
+    scratch.clear();
+    scratch.extend_from_slice(src);
+    median(scratch)
+}
+
+#[test]
+fn ten_minutes_or_an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
+    let steps: usize = std::env::var("FMU_SOAK_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(360_000);
+    let s = Scenario::case(2).unwrap();
+    let [fx, fy, fz] = s.current_force;
+    // Quantized relative to the dock: in the absolute frame the logarithmic
+    // quantizer's error grows with the distance from the NED origin (delta_q |x|,
+    // ~0.5 m after 20 minutes at 0.5 m/s), which is the quantizer's design, not a
+    // fault. `FMU_SOAK_FRAME=0` runs it in the absolute frame.
+    let frame: i32 = std::env::var("FMU_SOAK_FRAME")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
+    let sim = Cosim::with_setup([fx, fy, fz, s.current_moment], |c| {
+        match c.set_int(&["quant.frame"], &[frame]) {
+            fmi2::types::Status::Ok => Ok(()),
+            st => Err(format!("quant.frame: {st:?}")),
+        }
+    })
+    .unwrap();
+    // The master's HOV is the scenario's dock (checked again at the end).
+    let same_dock = |sim: &Cosim| {
+        let d = s.dock_state(sim.t()).pose;
+        (0..4).all(|i| (d[i] - sim.hov_pose()[i]).abs() < 1e-6)
+    };
+    assert!(same_dock(&sim));
+    let umax = sim.controller.get(&["thrustMax"]).1[0];
+    let warm = steps / 10;
+    // Written through before the run, so that its pages are resident before
+    // warm-up and do not show as growth.
+    let mut step_s = vec![f64::NAN; steps];
+    let mut solved = vec![true; steps];
+    let mut scratch = vec![f64::NAN; (steps / 10).max(1)];
+    let (mut rss_warm, mut rss_max) = (0, 0);
+    let mut err_max = 0.0_f64;
+    let start = Instant::now();
+    for k in 0..steps {
+        let w = Instant::now();
+        let (x, u) = sim.step().unwrap_or_else(|e| panic!("step {k}: {e}"));
+        step_s[k] = w.elapsed().as_secs_f64();
+        solved[k] = sim.controller.get_bool(&["triggered"]).1[0];
+        assert!(u.iter().all(|v| v.is_finite() && v.abs() <= umax), "{u:?}");
+        if k >= warm {
+            let (_, r) = sim.controller.get(&REF);
+            let e = ((x[0] - r[0]).powi(2) + (x[1] - r[1]).powi(2) + (x[2] - r[2]).powi(2)).sqrt();
+            err_max = err_max.max(e);
+        }
+        if k == warm {
+            rss_warm = rss_bytes();
+        }
+        if k > warm && k % 1000 == 0 {
+            rss_max = rss_max.max(rss_bytes());
+        }
+        if (k + 1) % (steps / 10).max(1) == 0 {
+            let (_, c) = sim.controller.get_int(&["solves"]);
+            let m = median_in(&step_s[k + 1 - (steps / 10).max(1)..=k], &mut scratch);
+            eprintln!(
+                "soak: t = {:6.0} s: RSS {:.3} MiB, median step {:.1} us, {} solves, \
+                 position error after warm-up <= {err_max:.4} m",
+                sim.t(),
+                rss_bytes() as f64 / 1048576.0,
+                m * 1e6,
+                c[0]
+            );
+        }
+    }
+    assert!(same_dock(&sim));
+    let rss_end = rss_bytes();
+    rss_max = rss_max.max(rss_end);
+    let n = (steps / 10).max(1);
+    let first = median(&mut step_s[..n].to_vec());
+    let last = median(&mut step_s[steps - n..].to_vec());
+    let solve_times = |r: std::ops::Range<usize>| -> Vec<f64> {
+        r.filter(|&k| solved[k]).map(|k| step_s[k]).collect()
+    };
+    let solve_first = median(&mut solve_times(0..n));
+    let solve_last = median(&mut solve_times(steps - n..steps));
+    let (_, counts) = sim.controller.get_int(&["solves", "solverFailures"]);
+    eprintln!(
+        "soak: {steps} steps ({:.0} s simulated) in {:.1} s; RSS {:.2} MiB at warm-up, \
+         {:.2} MiB at the end, {:.2} MiB at most after warm-up; median step {:.1} us \
+         (first 10 %) / {:.1} us (last 10 %), of a step with a solve {:.1} / {:.1} us; {} solves, {} failures; position error \
+         after warm-up <= {err_max:.4} m",
+        steps as f64 * sim.dt,
+        start.elapsed().as_secs_f64(),
+        rss_warm as f64 / 1048576.0,
+        rss_end as f64 / 1048576.0,
+        rss_max as f64 / 1048576.0,
+        first * 1e6,
+        last * 1e6,
+        solve_first * 1e6,
+        solve_last * 1e6,
+        counts[0],
+        counts[1],
+    );
+    assert!(
+        rss_max <= rss_warm + (1 << 20),
+        "RSS grew from {rss_warm} to {rss_max} bytes after warm-up"
+    );
+    assert!(last <= 1.5 * first, "median step {first} s -> {last} s");
+    assert!(
+        solve_last <= 1.5 * solve_first,
+        "median step with a solve {solve_first} s -> {solve_last} s"
+    );
+    assert!(err_max < 0.1, "left the dock: {err_max} m");
+}
