@@ -37,6 +37,8 @@ fn a_hundred_thousand_random_calls_neither_crash_hang_nor_break_the_standard() {
     // The sequences reach deep states: many steps and every kind of answer.
     assert!(report.successful_steps > calls / 50, "{s:?}");
     assert!(s[0] > 0 && s[2] > 0 && s[3] > 0, "{s:?}");
-    // Every call in every state a live instance reaches.
-    assert_eq!(report.untried(), Vec::<String>::new());
+    // Every call in every state a live instance reaches (in a full-length run).
+    if calls >= 100_000 {
+        assert_eq!(report.untried(), Vec::<String>::new());
+    }
 }
