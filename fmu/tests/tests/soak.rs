@@ -37,7 +37,7 @@ fn median_in(src: &[f64], scratch: &mut Vec<f64>) -> f64 {
 }
 
 #[test]
-fn ten_minutes_or_an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
+fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
     let steps: usize = std::env::var("FMU_SOAK_STEPS")
         .ok()
         .and_then(|v| v.parse().ok())
