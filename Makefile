@@ -10,7 +10,7 @@ FMUS := uuv_plant etqmpc
 # Built beside them for the importer tests only (not packed).
 FMU_FIXTURES := panic_fixture
 
-.PHONY: all build demo test lint rust-test fmu clean
+.PHONY: all build demo test lint rust-test fmu report-test clean
 
 # The MuJoCo plant's virtual environment and pytest suite (py-venv, py-test).
 include plant_mujoco/plant.mk
@@ -27,24 +27,26 @@ RESULTS ?= results
 # The main job: plan the docking, run the paper's two cases with every controller
 # (tables beside the paper's), the trigger-level sweep and the design study.
 demo: build fmu py-venv
-	@echo "== [1/7] Case I docking reference"
+	@echo "== [1/8] Case I docking reference"
 	$(RELEASE_BIN) plan --case 1
-	@echo "== [2/7] Case I: ETQMPC, MPC, BSC (quantized and exact feedback)"
+	@echo "== [2/8] Case I: ETQMPC, MPC, BSC (quantized and exact feedback)"
 	$(RELEASE_BIN) dock --case 1 --controller all --out $(RESULTS)/case1
-	@echo "== [3/7] Case II: the same under a 100 N current"
+	@echo "== [3/8] Case II: the same under a 100 N current"
 	$(RELEASE_BIN) dock --case 2 --controller all --out $(RESULTS)/case2
-	@echo "== [4/7] Trigger level sigma against solves and MSE (Figs. 11, 18)"
+	@echo "== [4/8] Trigger level sigma against solves and MSE (Figs. 11, 18)"
 	$(RELEASE_BIN) sweep --case 1 --sigma 0.001,0.002,0.006,0.01,0.02 --out $(RESULTS)/sweep1
 	$(RELEASE_BIN) sweep --case 2 --sigma 0.001,0.002,0.006,0.01,0.02 --out $(RESULTS)/sweep2
-	@echo "== [5/7] Quantizer frame, input-rate weight and trigger weight"
+	@echo "== [5/8] Quantizer frame, input-rate weight and trigger weight"
 	$(RELEASE_BIN) study --case 1 --out $(RESULTS)/study1
 	$(RELEASE_BIN) study --case 2 --out $(RESULTS)/study2
-	@echo "== [6/7] The controller and plant FMUs in closed loop in fmpy (Case I)"
+	@echo "== [6/8] The controller and plant FMUs in closed loop in fmpy (Case I)"
 	$(VENV)/bin/python fmu/examples/fmpy_closed_loop.py --case 1 --fmu-dir target/fmu
-	@echo "== [7/7] The controller FMU against the MuJoCo fluid plant (Case II, renders)"
+	@echo "== [7/8] The controller FMU against the MuJoCo fluid plant (Case II, renders)"
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/plant_mujoco dock --fmu target/fmu/etqmpc.fmu --case 2 \
 		--fidelity fluid --out $(RESULTS)/mujoco_case2
-	@echo "== done: results in $(RESULTS)/"
+	@echo "== [8/8] The report: figures, tables beside the paper's, cross-tool, bench, reliability"
+	$(VENV)/bin/python report/make_report.py --results $(RESULTS)
+	@echo "== done: results in $(RESULTS)/; open $(abspath $(RESULTS))/report.html"
 
 lint:
 	$(CARGO) fmt --all --check
@@ -62,7 +64,12 @@ rust-test: fmu
 # The FMU cross-tool tests (tests/python/test_fmu_*.py) need the packed FMUs and the CLI.
 py-test: fmu build
 
-test: lint rust-test py-test
+# The demo's report in headless Chromium on a 2 s demo: every image loads; screenshot
+# target/report.png (report/check_report.py).
+report-test: build py-venv
+	$(VENV)/bin/python report/check_report.py --screenshot target/report.png
+
+test: lint rust-test py-test report-test
 
 clean:
 	$(CARGO) clean
