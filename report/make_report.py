@@ -77,8 +77,10 @@ def fmt(v, digits=3) -> str:
         if not math.isfinite(v):
             return str(v)
         a = abs(v)
-        if a >= 1e4 or a < 1e-2:
+        if a >= 1e6 or a < 1e-2:
             return f"{v:.{digits - 1}e}"
+        if a >= 1e3:
+            return f"{v:.0f}"
         return f"{v:.{digits}g}"
     return html.escape(str(v))
 
@@ -136,7 +138,8 @@ figure {{ margin: 1.2em 0; }} figure img {{ max-width: 100%; border: 1px solid #
 figure.render {{ display: inline-block; width: 32%; margin: 0.3%; vertical-align: top; }}
 figcaption {{ font-size: 0.92em; color: #444; }}
 table {{ border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }}
-th, td {{ border: 1px solid #bbb; padding: 3px 7px; text-align: right; }}
+th, td {{ border: 1px solid #bbb; padding: 3px 7px; text-align: right; white-space: nowrap; }}
+table.text td, table.text th {{ text-align: left; white-space: normal; }}
 th {{ background: #eee; }} td:first-child, th:first-child {{ text-align: left; }}
 tr.paper td {{ color: #555; font-style: italic; }}
 .missing {{ background: #fff4d6; padding: 0.5em; border-left: 4px solid #e0a800; }}
@@ -317,12 +320,16 @@ def table3(summaries) -> str:
 
 def metrics_table(summary) -> str:
     rows = []
-    for label, m in summary["controllers"].items():
-        ti = m.get("trigger_interval_s") or {}
-        rows.append([label, m.get("solves"), m.get("mse_position_mean"), m.get("mse_velocity_mean"),
+    order = [f"{c}{x}" for c in CONTROLLERS for x in ("", "_exact")]
+    ctrl = summary["controllers"]
+    for label in sorted(ctrl, key=lambda k: order.index(k) if k in order else len(order)):
+        m = ctrl[label]
+        bsc = label.startswith("bsc")
+        ti = {} if bsc else (m.get("trigger_interval_s") or {})
+        rows.append([label, "-" if bsc else m.get("solves"), m.get("mse_position_mean"), m.get("mse_velocity_mean"),
                      m.get("final_position_error"), m.get("final_velocity_error"),
                      m.get("max_abs_thrust"), m.get("saturated_fraction"),
-                     m.get("thrust_total_variation"), ti.get("mean"), m.get("solver_failures"),
+                     m.get("thrust_total_variation"), ti.get("mean"), "-" if bsc else m.get("solver_failures"),
                      m.get("bits_per_second")])
     return table(["run", "solves", "pos MSE", "vel MSE", "final pos err (m)", "final vel err (m/s)",
                   "max |U| (N)", "saturated fraction", "thrust TV (N)", "mean trigger interval (s)",
@@ -411,6 +418,14 @@ exact trajectory, so per-channel MSE compares controllers on a similar, not iden
 """
 
 
+def machine(m) -> str:
+    if not isinstance(m, dict):
+        return str(m)
+    load = m.get("loadavg_at_end")
+    load = f", load average {load[0]:.1f} at the end" if load else ""
+    return f"{m.get('cpu', '?')}, {m.get('cores', '?')} cores{load}"
+
+
 def bench_section(rep: Report, bench_path: Path) -> None:
     rep.section("bench", "Benchmark against CasADi and acados (make bench)")
     b = load_json(bench_path)
@@ -429,7 +444,7 @@ def bench_section(rep: Report, bench_path: Path) -> None:
         rows.append(row)
     rep.p(f"Per-solve time in ms, median / p99, over the same replay of initial states for every tool "
           f"(QP solver of ours: {html.escape(str(b.get('qp_solver', '?')))}; machine: "
-          f"{html.escape(str(b.get('machine', '?')))}; whole bench {fmt(b.get('bench_wall_s'))} s"
+          f"{html.escape(machine(b.get('machine')))}; whole bench {fmt(b.get('bench_wall_s'))} s"
           f"{'; quick mode' if b.get('quick') else ''}).")
     rep.body.append(table(["tool"] + [f"N = {n}" for n in ns], rows))
     rows = []
@@ -481,7 +496,7 @@ def crosstool_section(rep: Report) -> None:
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
          "<b>capsizes</b> (roll and pitch pass 90 deg by t = 5 s; tests xfail): the 4-DOF controller "
          "has no roll/pitch authority against the Munk moments"],
-    ]))
+    ], "text"))
     d = rep.results / "mujoco_case2"
     s = load_json(d / "summary.json")
     if s:

@@ -3,7 +3,7 @@
 //! The HOV's dock origin `O` moves at constant depth and heading
 //! ([`DockMotion`]). For each DOF `mu` in `{x, y, z, psi}` the planner finds the
 //! offset `Gamma_e` between the dock and the UUV's reference as `m` piecewise
-//! Bezier curves of degree `n` on `[0, Td]` with minimum snap ([`min_snap`]),
+//! Bezier curves of degree `n` on `[0, Td]` with minimum snap (`min_snap`),
 //! and the reference pose is `Gamma_d = Gamma_m - Gamma_e`. For `t > Td`,
 //! `Gamma_e = 0`: the reference rides with the dock.
 //!
