@@ -4,7 +4,8 @@
     .venv/bin/python report/check_report.py [--bin target/release/etqmpc] [--screenshot target/report.png]
 
 1. A small demo on short inputs into a temporary results folder: `etqmpc dock --config` for
-   Case I and II with a 2 s duration (every controller), `etqmpc sweep` with two sigmas per case.
+   Case I and II with a 2 s duration (every controller), `etqmpc sweep` with two sigmas per case, a 2-seed
+   `etqmpc reliability` (no benchmark: its section says so).
 2. `report/make_report.py` on that folder.
 3. Headless Chromium opens a copy of report.html (file:// URL, same folder, so the same relative
    image paths) with a script appended that, after the load event, writes a verdict into the DOM:
@@ -81,6 +82,8 @@ def main() -> int:
             run([a.bin, "dock", "--config", str(cfg), "--controller", "all", "--out", str(res / f"case{case}")])
             run([a.bin, "sweep", "--config", str(cfg), "--sigma", "0.006,0.02",
                  "--out", str(res / f"sweep{case}")])
+        run([a.bin, "reliability", "--config", str(tmp / "case2.toml"), "--seeds", "2", "--loss", "0,0.1",
+             "--latency", "0", "--bandwidth", "none", "--out", str(res / "reliability")])
         log("report generator")
         subprocess.run([sys.executable, str(ROOT / "report/make_report.py"), "--results", str(res),
                         "--bench", str(tmp / "no-bench/summary.json")], check=True)
