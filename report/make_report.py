@@ -499,6 +499,34 @@ def crosstool_section(rep: Report) -> None:
     ], "text"))
     d = rep.results / "mujoco_case2"
     s = load_json(d / "summary.json")
+    traj = d / "trajectory.csv"
+    rust = rep.results / "case2" / "etqmpc.csv"
+    if s and traj.exists():
+        verdict = "docked" if s.get("docked") else "<b>not docked</b>"
+        rep.p(f"This run: the controller FMU ({html.escape(str(s.get('controller')))}) against the MuJoCo "
+              f"{html.escape(str(s.get('fidelity')))} plant, Case {s.get('case')}: {verdict}"
+              f" ({html.escape(str(s.get('dock_reason', '')))}); max roll {fmt(s.get('max_roll_deg'))} deg, "
+              f"pitch {fmt(s.get('max_pitch_deg'))} deg.")
+        m = load_csv(traj)
+        fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+        r = load_csv(rust) if rust.exists() else None
+        for ax, n in zip(axes.flat, ["x", "y", "z", "psi"]):
+            ax.plot(m["t"], m[f"ref_{n}"], "--", color=COLORS["ref"], label="reference")
+            if r is not None:
+                ax.plot(r["t"], r[n], color=COLORS["etqmpc"], label="Rust plant (etqmpc dock)")
+            ax.plot(m["t"], m[n], color="tab:purple", label=f"MuJoCo {s.get('fidelity')} + FMU")
+            ax.set_ylabel(f"{n} ({UNITS[n]})")
+        if "roll" in m:
+            axes[1, 1].plot(m["t"], m["roll"], ":", color="tab:brown", label="MuJoCo roll (rad)")
+            axes[1, 1].set_ylabel("psi, roll (rad)")
+        axes[0, 0].legend(loc="best")
+        axes[1, 1].legend(loc="best")
+        for ax in axes[1]:
+            ax.set_xlabel("time t (s)")
+        fig.suptitle(f"Case {s.get('case')}: ETQMPC on the Rust plant and on MuJoCo {s.get('fidelity')}")
+        fig.tight_layout()
+        rep.fig(fig, "mujoco_vs_rust", "The same controller on the Rust nominal plant (<code>etqmpc dock "
+                "--case 2</code>) and on the MuJoCo plant through the FMU.")
     if s:
         keys = [k for k, v in s.items() if isinstance(v, (int, float, str, bool)) and k != "render_note"]
         rep.p("This run's MuJoCo closed loop (<code>plant_mujoco dock --case 2 --fidelity fluid</code>, "
