@@ -6,7 +6,8 @@
 BENCH_DIR := bench
 BENCH_OUT ?= target/bench
 BENCH_PY311 ?= python3
-BENCH_PY312 ?= $(shell command -v python3.12 2>/dev/null || echo $(HOME)/.pyenv/versions/3.12.1/bin/python3.12)
+# A pyenv shim named python3.12 may exist without working: test that it runs.
+BENCH_PY312 ?= $(shell python3.12 --version >/dev/null 2>&1 && command -v python3.12 || echo $(HOME)/.pyenv/versions/3.12.1/bin/python3.12)
 BENCH_ACADOS_PKG = $(BENCH_DIR)/.venv-acados/lib/python3.12/site-packages/acados
 
 .PHONY: bench bench-venvs bench-inner bench-test
