@@ -150,16 +150,7 @@ impl Scenario {
         for k in 0..steps {
             let t = k as f64 * dt;
             let out = ctrl.step(t, &x, &self.dock_state(t));
-            log.push(TickRecord {
-                t,
-                x,
-                x_d: out.x_d,
-                thrust: out.thrust,
-                tau: out.tau,
-                triggered: out.triggered(),
-                local_mode: out.local_mode,
-                x_q: out.x_q,
-            });
+            log.push(tick_record(t, x, &out));
             x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
         }
         let t_end = steps as f64 * dt;
@@ -230,16 +221,7 @@ impl Scenario {
             };
             let out = ctrl.step(t, &x_meas, &dock);
             thrusts.push(out.thrust);
-            log.push(TickRecord {
-                t,
-                x,
-                x_d: out.x_d,
-                thrust: out.thrust,
-                tau: out.tau,
-                triggered: out.triggered(),
-                local_mode: out.local_mode,
-                x_q: out.x_q,
-            });
+            log.push(tick_record(t, x, &out));
             x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
         }
         let t_end = steps as f64 * dt;
@@ -270,6 +252,20 @@ impl Scenario {
             metrics,
             link: Some(stats),
         })
+    }
+}
+
+/// The log row of one tick: the true state at `t` and what the controller did.
+fn tick_record(t: f64, x: State, out: &crate::docking::TickOutput) -> TickRecord {
+    TickRecord {
+        t,
+        x,
+        x_d: out.x_d,
+        thrust: out.thrust,
+        tau: out.tau,
+        triggered: out.triggered(),
+        local_mode: out.local_mode,
+        x_q: out.x_q,
     }
 }
 
