@@ -9,11 +9,14 @@ use crate::{Fmu, Instance};
 use fmi2::types::Status;
 use std::cell::Cell;
 
-const UUV: [&str; 8] = [
+/// SPEC §10 variable names, written once for the harness and its tests.
+pub const UUV: [&str; 8] = [
     "uuv.x", "uuv.y", "uuv.z", "uuv.psi", "uuv.u", "uuv.v", "uuv.w", "uuv.r",
 ];
-const HOV: [&str; 6] = ["hov.x", "hov.y", "hov.z", "hov.psi", "hov.u", "hov.v"];
-const THRUST: [&str; 6] = [
+/// SPEC §10 variable names, written once for the harness and its tests.
+pub const HOV: [&str; 6] = ["hov.x", "hov.y", "hov.z", "hov.psi", "hov.u", "hov.v"];
+/// SPEC §10 variable names, written once for the harness and its tests.
+pub const THRUST: [&str; 6] = [
     "thrust[1]",
     "thrust[2]",
     "thrust[3]",
@@ -21,8 +24,10 @@ const THRUST: [&str; 6] = [
     "thrust[5]",
     "thrust[6]",
 ];
-const PLANT_STATE: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
-const DIST: [&str; 4] = ["dist.X", "dist.Y", "dist.Z", "dist.N"];
+/// SPEC §10 variable names, written once for the harness and its tests.
+pub const PLANT_STATE: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
+/// SPEC §10 variable names, written once for the harness and its tests.
+pub const DIST: [&str; 4] = ["dist.X", "dist.Y", "dist.Z", "dist.N"];
 
 pub struct Cosim {
     pub controller: Instance,

@@ -6,22 +6,11 @@ use controller::docking::{ControllerKind, DockingController};
 use controller::scenario::Scenario;
 use controller::{State, Thrust, Uuv};
 use fmi2::types::*;
+use fmu_tests::cosim::{HOV, PLANT_STATE, THRUST, UUV};
 use fmu_tests::{Fmu, Instance};
 use std::f64::consts::PI;
 use std::ffi::c_char;
 
-const UUV: [&str; 8] = [
-    "uuv.x", "uuv.y", "uuv.z", "uuv.psi", "uuv.u", "uuv.v", "uuv.w", "uuv.r",
-];
-const HOV: [&str; 6] = ["hov.x", "hov.y", "hov.z", "hov.psi", "hov.u", "hov.v"];
-const THRUST: [&str; 6] = [
-    "thrust[1]",
-    "thrust[2]",
-    "thrust[3]",
-    "thrust[4]",
-    "thrust[5]",
-    "thrust[6]",
-];
 const REALS_OUT: [&str; 18] = [
     "thrust[1]",
     "thrust[2]",
@@ -48,7 +37,6 @@ const COUNTERS: [&str; 4] = [
     "solverFailures",
     "rejectedSamples",
 ];
-const PLANT_STATE: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
 const PLANT_INIT: [&str; 8] = [
     "init.x", "init.y", "init.z", "init.psi", "init.u", "init.v", "init.w", "init.r",
 ];
