@@ -8,21 +8,34 @@ use std::path::Path;
 /// built-in defaults of the file's `case` (1 if absent): the paper's values, and
 /// for `case = 2` the Case II current.
 pub fn load_scenario(path: &Path) -> Result<Scenario, String> {
+    load_scenario_for_case(path, 1)
+}
+
+/// As [`load_scenario`], with `default_case` for a file that does not say `case`
+/// (the CLI's `--case`), so a file of overrides alone can serve either case.
+pub fn load_scenario_for_case(path: &Path, default_case: u8) -> Result<Scenario, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let (mut scenario, sets_current): (Scenario, bool) = match ext {
+    // (scenario, file sets `current_force`, file sets `case`)
+    let (mut scenario, sets_current, sets_case): (Scenario, bool, bool) = match ext {
         "toml" => {
             let err = |e: toml::de::Error| format!("{}: {e}", path.display());
             let table: toml::Table = toml::from_str(&text).map_err(err)?;
-            let has = table.contains_key("current_force");
-            (toml::from_str(&text).map_err(err)?, has)
+            let (cur, case) = (
+                table.contains_key("current_force"),
+                table.contains_key("case"),
+            );
+            (toml::from_str(&text).map_err(err)?, cur, case)
         }
         "json" => {
             let err = |e: serde_json::Error| format!("{}: {e}", path.display());
             let value: serde_json::Value = serde_json::from_str(&text).map_err(err)?;
-            let has = value.get("current_force").is_some();
-            (serde_json::from_value(value).map_err(err)?, has)
+            let (cur, case) = (
+                value.get("current_force").is_some(),
+                value.get("case").is_some(),
+            );
+            (serde_json::from_value(value).map_err(err)?, cur, case)
         }
         _ => {
             return Err(format!(
@@ -31,6 +44,9 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, String> {
             ))
         }
     };
+    if !sets_case {
+        scenario.case = default_case;
+    }
     // `case` picks the built-in scenario whose defaults the file overrides: a
     // file saying `case = 2` and nothing about the current gets Case II's.
     if !sets_current {
@@ -72,6 +88,18 @@ mod tests {
         assert_eq!(s.current_force, [0.0; 3]);
         let s = load("c1.toml", "duration = 1.0\n").unwrap();
         assert_eq!(s.current_force, [0.0; 3]);
+    }
+
+    #[test]
+    fn file_without_case_takes_the_callers_case() {
+        let dir = std::env::temp_dir().join(format!("etqmpc-config-case-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("frame.toml");
+        std::fs::write(&p, "[controller.feedback]\nframe = \"dock_relative\"\n").unwrap();
+        let s = load_scenario_for_case(&p, 2).unwrap();
+        assert_eq!((s.case, s.current_force), (2, [100.0; 3]));
+        std::fs::write(&p, "case = 1\n").unwrap();
+        assert_eq!(load_scenario_for_case(&p, 2).unwrap().case, 1);
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //!              [--bandwidth B1,B2,...|none] [--config FILE] --out DIR
 //! ```
 
-use controller::config::load_scenario;
+use controller::config::load_scenario_for_case;
 use controller::docking::ControllerKind;
 use controller::feedback::QuantFrame;
 use controller::link::LinkSettings;
@@ -112,7 +112,7 @@ impl Args {
         };
         let mut s = match self.options.get("config") {
             Some(path) => {
-                let file = load_scenario(Path::new(path))?;
+                let file = load_scenario_for_case(Path::new(path), case)?;
                 if self.options.contains_key("case") && file.case != case {
                     return Err(format!(
                         "--case {case} contradicts `case = {}` in {path}",
