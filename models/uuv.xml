@@ -52,7 +52,7 @@
 
   <worldbody>
     <body name="hull" pos="0 0 0" gravcomp="1">
-      <inertial pos="0 0 0" mass="104.4" diaginertia="8.836 14.436 13.1"/>
+      <inertial pos="0 0 0" mass="77.3333" diaginertia="5.82 11.42 13.1"/>
       <geom name="hull" type="ellipsoid" size="0.8 0.2 0.35" rgba="0.95 0.8 0.1 1"
             fluidshape="ellipsoid" fluidcoef="0.5296 0.1663 0.3415 1.0 1.0"/>
       <geom name="probe" type="capsule" fromto="0.70 0 0 0.93 0 0" size="0.02"
@@ -67,11 +67,22 @@
       <site name="t5" class="thruster" pos=" 0.2  0   0"/>
       <site name="t6" class="thruster" pos="-0.2  0   0"/>
 
-      <body name="buoyancy_centre" pos="0 0 0.2" gravcomp="2">
-        <inertial pos="0 0 0" mass="5.8" diaginertia="1e-6 1e-6 1e-6"/>
+      <!-- Horizontal tail fins (thin ellipsoids, chord 0.3 m, span 0.44 m each, 0.104 m^2),
+           quarter of the way aft of the hull's tip: MuJoCo's Kutta lift on them is the
+           weathervane moment that cancels the SPEC pitch Munk moment (see header). They
+           do not collide (the cradle is sized for the hull). -->
+      <geom name="fin_port" type="ellipsoid" size="0.15 0.22 0.005" pos="-0.8 0.32 0"
+            rgba="0.2 0.2 0.2 1" contype="0" conaffinity="0"
+            fluidshape="ellipsoid" fluidcoef="0.5 0.01 1.5 1.0 1.0"/>
+      <geom name="fin_starboard" type="ellipsoid" size="0.15 0.22 0.005" pos="-0.8 -0.32 0"
+            rgba="0.2 0.2 0.2 1" contype="0" conaffinity="0"
+            fluidshape="ellipsoid" fluidcoef="0.5 0.01 1.5 1.0 1.0"/>
+
+      <body name="buoyancy_centre" pos="0 0 0.3" gravcomp="2">
+        <inertial pos="0 0 0" mass="19.3333" diaginertia="1e-6 1e-6 1e-6"/>
       </body>
-      <body name="ballast_keel" pos="0 0 -0.2" gravcomp="0">
-        <inertial pos="0 0 0" mass="5.8" diaginertia="1e-6 1e-6 1e-6"/>
+      <body name="ballast_keel" pos="0 0 -0.3" gravcomp="0">
+        <inertial pos="0 0 0" mass="19.3333" diaginertia="1e-6 1e-6 1e-6"/>
       </body>
     </body>
   </worldbody>

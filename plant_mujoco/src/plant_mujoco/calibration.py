@@ -75,6 +75,17 @@ def yaw_drag_coefficient(
     return density * (angular * i_d[2] + slender * (i_d.max() - i_d[2]))
 
 
+def angular_drag_coefficients(
+    semi_axes: tuple[float, float, float], angular: float, slender: float, density: float
+) -> np.ndarray:
+    """k (N m s^2) of MuJoCo's angular drag for rotation about each body axis (roll, pitch, yaw)."""
+    rx, ry, rz = semi_axes
+    i_d = (8 * math.pi / 15) * np.array(
+        [rx * max(ry, rz) ** 4, ry * max(rx, rz) ** 4, rz * max(rx, ry) ** 4]
+    )
+    return density * (angular * i_d + slender * (i_d.max() - i_d))
+
+
 def spec_speed(axis: str, force: float, spec: SpecParams = SpecParams()) -> float:
     """SPEC §2 steady speed along `axis` ('surge', 'sway', 'heave', 'yaw') under `force`."""
     i = 3 if axis == "yaw" else AXES[axis]

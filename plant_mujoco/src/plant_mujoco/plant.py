@@ -106,6 +106,7 @@ class Plant:
         self._disturbance = np.zeros(4)  # NED X, Y, Z (N) and N (N m)
         self._accel = np.zeros(6)
         self._added = self._setup_added_mass()
+        self._rp_damping = self._setup_roll_pitch_damping()
         self._hull_geoms, self._cradle_geoms = self._contact_geom_ids()
 
     # ---- set-up ---------------------------------------------------------------
@@ -120,6 +121,13 @@ class Plant:
             return AddedMassRemainder(delta, m_iso)
         if not self.config.scene.fluid_added_mass:
             return None
+        # One added-mass model: the SPEC's (inertia as armature + remainder, with its
+        # Kirchhoff/Munk terms below). MuJoCo's ellipsoid model would add the Munk and
+        # gyroscopic terms of its own potential-flow virtual mass (28, 330, 111 kg for
+        # this hull) on top; zeroing its virtual mass and inertia (geom_fluid[6:12],
+        # computed at compile time) leaves its drag, Kutta and Magnus lift only.
+        for g in self._uuv_geom_ids():
+            self.physics.model.geom_fluid[g, 6:12] = 0.0
         # Free joint: 3 world-frame translational dofs, 3 body-frame rotational dofs.
         dofs = self._free_dofs()
         self.physics.model.dof_armature[dofs[:3]] = arm
@@ -127,6 +135,29 @@ class Plant:
         mujoco.mj_setConst(self.physics.model.ptr, self.physics.data.ptr)
         delta = np.array(spec.added_mass) - arm
         return AddedMassRemainder(delta, m_iso, rot_armature=np.array(spec.added_inertia))
+
+    def _uuv_geom_ids(self) -> list[int]:
+        model = self.physics.model
+        return [g for g in range(model.ngeom) if (model.id2name(g, "geom") or "").startswith("uuv/")]
+
+    def _setup_roll_pitch_damping(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Fluid fidelity: SPEC 6-DOF roll/pitch damping not already in MuJoCo's hull drag.
+
+        Linear Kp = 3.0, Mq = 4.9 N m s (MuJoCo's inviscid model has none) and the part
+        of K|p|p = 101.6, M|q|q = 59.9 N m s^2 that the hull's angular drag (k =
+        7.0 and 47.9 for the fitted coefficients) does not already give.
+        """
+        if self.fidelity != "fluid" or not self.config.scene.roll_pitch_damping:
+            return None
+        from .calibration import angular_drag_coefficients
+
+        named = self.physics.named.model
+        coef = named.geom_fluid["uuv/hull"][1:4]
+        k_mj = angular_drag_coefficients(tuple(named.geom_size["uuv/hull"]), coef[2], coef[1],
+                                         float(self.physics.model.opt.density))[:2]
+        lin = np.array(self.spec.lin_damping_rp)
+        quad = np.maximum(0.0, np.array(self.spec.quad_damping_rp) - k_mj)
+        return lin, quad
 
     def _free_dofs(self) -> np.ndarray:
         jid = self.physics.model.name2id(self._joints[0], "joint")
@@ -301,9 +332,15 @@ class Plant:
             raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
 
     def _base_wrench_body(self, nu: np.ndarray, omega: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Matched fidelity: SPEC §2 damping (on the velocity relative to the current)."""
+        """Matched fidelity: SPEC §2 damping (on the velocity relative to the current).
+        Fluid fidelity: the roll/pitch damping remainder (``_setup_roll_pitch_damping``)."""
         if self.fidelity != "matched":
-            return np.zeros(3), np.zeros(3)
+            if self._rp_damping is None:
+                return np.zeros(3), np.zeros(3)
+            lin, quad = self._rp_damping
+            pq = omega[:2]
+            t = -(lin + quad * np.abs(pq)) * pq  # same form in FLU and FRD
+            return np.zeros(3), np.array([t[0], t[1], 0.0])
         spec = self.spec
         nu_r = nu - rot.T @ self._current_mj
         lin = np.array(spec.lin_damping)
@@ -328,7 +365,7 @@ class Plant:
         rot = named.xmat[HULL_BODY].reshape(3, 3).copy()
         nu = np.array(named.sensordata["uuv/vel"])  # FLU
         omega = np.array(named.sensordata["uuv/gyro"])  # FLU
-        if self.fidelity == "fluid" and self._added is None:
+        if self.fidelity == "fluid" and self._added is None and self._rp_damping is None:
             self._apply(np.zeros(3), np.zeros(3), rot)
         else:
             half_h = 0.5 * self.physics.model.opt.timestep

@@ -59,6 +59,14 @@ class SceneConfig:
     #: Fluid fidelity only: add the SPEC §2 added mass / inertia (MuJoCo's ellipsoid
     #: model has no added-mass inertia term, only its gyroscopic terms).
     fluid_added_mass: bool = True
+    #: Fluid fidelity only: SPEC 6-DOF roll/pitch damping (Kp, Mq, K|p|p, M|q|q) beyond
+    #: what MuJoCo's hull drag gives, as applied torques (plant.py).
+    roll_pitch_damping: bool = True
+    #: Fluid fidelity only: keep the horizontal tail fins of models/uuv.xml (Kutta-lift
+    #: weathervane moment ~ -230 U^2 alpha N m against the SPEC pitch Munk moment
+    #: 215 U^2 alpha). Off by default: fluidcoef is not yet refitted with the fins' heave
+    #: drag (~106 |w| w N for the pair), so the 15 % calibration would not hold.
+    tail_fins: bool = False
 
     def validate(self) -> None:
         if self.fidelity not in FIDELITIES:
@@ -107,6 +115,9 @@ def build_scene(config: SceneConfig = SceneConfig(), spec: SpecParams = SpecPara
     mdir = models_dir()
     arena = _arena()
     uuv = mjcf.from_path(str(mdir / "uuv.xml"))
+    if config.fidelity != "fluid" or not config.tail_fins:
+        for name in ("fin_port", "fin_starboard"):
+            uuv.find("geom", name).remove()
     hov = mjcf.from_path(str(mdir / "hov_dock.xml"))
     hov_frame = arena.attach(hov)
     hov_frame.mocap = "true"  # mocap bodies must be children of the world

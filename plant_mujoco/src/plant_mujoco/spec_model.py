@@ -26,6 +26,9 @@ class SpecParams:
     lin_damping: tuple[float, float, float, float] = (26.9, 35.8, 0.0, 3.5)
     #: Quadratic damping X|u|u, Y|v|v, Z|w|w, N|r|r.
     quad_damping: tuple[float, float, float, float] = (241.3, 503.8, 265.6, 76.9)
+    #: 6-DOF plant only: roll and pitch damping Kp, Mq (linear), K|p|p, M|q|q (quadratic).
+    lin_damping_rp: tuple[float, float] = (3.0, 4.9)
+    quad_damping_rp: tuple[float, float] = (101.6, 59.9)
 
     @property
     def m_diag(self) -> np.ndarray:
