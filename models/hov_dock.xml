@@ -13,8 +13,12 @@
   - the UUV rides on the HOV's back, above its hull (the SPEC §9 approach comes from
     above, behind and to starboard, so nothing of the HOV is in its way);
   - two cradle rails (0.04 m wide) run under the UUV hull at y = +-0.12 m, their tops
-    at z = -0.308 m, 5 mm below the hull surface at their inner edges (hull semi-axes
-    0.8, 0.2, 0.35: surface at y = +-0.10 m is z = -0.303 m);
+    at z = -0.353 m, 50 mm below the hull surface at their inner edges (hull semi-axes
+    0.8, 0.2, 0.35: surface at y = +-0.10 m is z = -0.303 m). The clearance is for the
+    6-DOF approach: the UUV arrives with a few degrees of roll and pitch (its passive
+    trim, models/uuv.xml); with 5 mm its hull caught the rails' aft ends 13 cm short
+    of O and was pitched off the cradle, with 25 mm it still did in one of the tried
+    fin settings (measured in closed loop). Docking is the probe in the throat;
   - a probe-and-drogue funnel ahead of O receives the UUV's nose probe (tip 0.95 m
     ahead of G): 12 petals form a cone opening aft, mouth radius 0.26 m at x = 0.80 m,
     throat radius 0.035 m at x = 0.955 m; a stop plate closes the throat, its face at
@@ -47,8 +51,8 @@
       <geom name="hov_sail" type="box" size="0.8 0.3 0.5" pos="-2.8 0 -0.55"
             rgba="0.9 0.4 0.1 1"/>
 
-      <geom name="rail_port" class="cradle" size="0.5 0.02 0.271" pos="0 0.12 -0.579"/>
-      <geom name="rail_starboard" class="cradle" size="0.5 0.02 0.271" pos="0 -0.12 -0.579"/>
+      <geom name="rail_port" class="cradle" size="0.5 0.02 0.271" pos="0 0.12 -0.624"/>
+      <geom name="rail_starboard" class="cradle" size="0.5 0.02 0.271" pos="0 -0.12 -0.624"/>
       <geom name="stop_plate" class="cradle" size="0.01 0.06 0.06" pos="0.965 0 0"/>
       <geom name="funnel_post" class="cradle" size="0.02 0.02 0.42" pos="0.985 0 -0.48"/>
 

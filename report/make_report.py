@@ -494,8 +494,8 @@ def crosstool_section(rep: Report) -> None:
         ["MuJoCo <code>matched</code> vs Rust RK4, open loop, re-synchronised every 1 s",
          "0.24 cm / 0.55 deg at timestep 0.01 s, 0.05 cm / 0.12 deg at 0.002 s"],
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
-         "<b>capsizes</b> (roll and pitch pass 90 deg by t = 5 s; tests xfail): the 4-DOF controller "
-         "has no roll/pitch authority against the Munk moments"],
+         "both dock: Case I captured at 19.94 s (1.3 cm), Case II at 13.35 s (0.4 cm); roll at most "
+         "3.3 deg, pitch 7.6 deg (passive: BG 20 cm and tail fins)"],
     ], "text"))
     d = rep.results / "mujoco_case2"
     s = load_json(d / "summary.json")
@@ -547,7 +547,7 @@ def crosstool_section(rep: Report) -> None:
         rep.p("No renders from this run (they need <code>MUJOCO_GL=egl</code> or osmesa); the renders "
               "kept in the repository:")
     for src, cap in ((ROOT / "docs/mujoco_matched_case1_capture.png", "MuJoCo matched, Case I: capture"),
-                     (ROOT / "docs/mujoco_fluid_case1_capsized.png", "MuJoCo fluid, Case I at t = 10 s: capsized")):
+                     (ROOT / "docs/mujoco_fluid_case2_capture.png", "MuJoCo fluid, Case II: capture")):
         if src.exists():
             rep.image(src, cap + " (from docs/)", src.name)
 

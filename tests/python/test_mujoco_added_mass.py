@@ -42,3 +42,29 @@ def test_remainder_split_is_a_contraction():
     assert AddedMassRemainder(np.array([-309.6, 0, 0]), 593.2).contraction == pytest.approx(0.522, abs=1e-3)
     with pytest.raises(ValueError, match="non-positive"):
         AddedMassRemainder(np.array([309.6, 0, 0]), 283.6)
+
+
+def test_munk_moments_are_counted_once():
+    # The fluid plant carries one added-mass model, the SPEC's. MuJoCo's ellipsoid
+    # model would add the Munk moment of its own virtual mass (rho * geom_fluid[6:9] =
+    # 28, 330, 111 kg for this hull) on top: its fluid torque for a pure translation
+    # must be zero (1e-9 N m: exactly zero when the virtual mass is zeroed; 55 N m at
+    # v = w = 0.5 m/s when it is not), and the applied remainder torque must be SPEC's
+    # Munk moments: roll (m33 - m22) v w, pitch (m11 - m33) u w in FRD (1e-9 relative).
+    # Without the tail fins, whose lift at x = -0.8 m is a moment by design.
+    plant = Plant(PlantConfig(scene=SceneConfig(tail_fins=False)))
+    model, data = plant.physics.model, plant.physics.data
+    for g in plant._uuv_geom_ids():
+        assert np.all(model.geom_fluid[g, 6:12] == 0.0), model.id2name(g, "geom")
+    plant.reset(np.zeros(8), FAR)
+    dofs = plant._free_dofs()
+    u, v, w = 1.0, 0.5, 0.5  # FRD body velocity; FLU is (u, -v, -w)
+    data.qvel[dofs] = [u, -v, -w, 0.0, 0.0, 0.0]
+    plant.physics.forward()
+    assert np.abs(data.qfrc_fluid[dofs[3:]]).max() < 1e-9
+    _, torque_flu = plant._added.wrench(np.array([u, -v, -w]), np.zeros(3), np.zeros(3))
+    m11, m22, m33 = 283.6, 593.2, 499.0
+    expected_frd = np.array([(m22 - m33) * v * w, (m33 - m11) * u * w, (m11 - m22) * u * v])
+    # FRD -> FLU flips y and z components of a torque.
+    expected_flu = expected_frd * np.array([1.0, -1.0, -1.0])
+    assert torque_flu == pytest.approx(expected_flu, rel=1e-9)

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from plant_mujoco import Plant, PlantConfig
 from plant_mujoco.hov import HovMotion
@@ -21,8 +22,21 @@ def test_neutral_at_rest():
     assert abs(s.roll) < 1e-6 and abs(s.pitch) < 1e-6
 
 
+@pytest.mark.parametrize("axis", ["roll", "pitch"])
+def test_righting_moment_is_w_times_bg(axis):
+    # BG = 20 cm (models/uuv.xml): W BG sin(angle) = 116 * 9.81 * 0.2 * sin(10 deg)
+    # = 39.5 N m from gravcomp about the tilted axis. 1 %: BG 19.8 cm or a mass
+    # bookkeeping slip of 1 kg on either point mass fails; BG 15 cm is 25 % off.
+    plant = Plant(PlantConfig())
+    angle = math.radians(10)
+    plant.reset(np.zeros(8), FAR, **{axis: angle})
+    dof = plant._free_dofs()[3 + (0 if axis == "roll" else 1)]
+    moment = abs(float(plant.physics.data.qfrc_gravcomp[dof]))
+    assert moment == pytest.approx(116 * 9.81 * 0.2 * math.sin(angle), rel=0.01)
+
+
 def test_roll_returns_toward_zero():
-    # BG = 2 cm: restoring 22.8 N m/rad against 9.3 + 11.6 kg m^2 (period ~6 s).
+    # BG = 20 cm: restoring 228 N m/rad against 9.3 + 11.6 kg m^2 (period ~1.9 s).
     plant = Plant(PlantConfig())
     roll0 = math.radians(10)
     plant.reset(np.zeros(8), FAR, roll=roll0)

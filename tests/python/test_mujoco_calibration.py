@@ -4,7 +4,8 @@ import pytest
 
 from plant_mujoco import Plant, PlantConfig
 from plant_mujoco.calibration import (
-    CALIBRATION_FORCES, AXES, axis_drag_coefficients, fit_fluidcoef, measure_steady_speeds, spec_speed,
+    CALIBRATION_FORCES, AXES, axis_drag_coefficients, fin_drag_coefficients, fit_fluidcoef, measure_steady_speeds,
+    spec_speed,
 )
 
 
@@ -29,7 +30,7 @@ def test_steady_speed_within_15_percent(speeds, axis, force):
 def test_model_uses_the_fitted_coefficients():
     plant = Plant(PlantConfig())
     hull = tuple(plant.physics.named.model.geom_size["uuv/hull"])
-    fit = fit_fluidcoef(hull, 1025.0)
+    fit = fit_fluidcoef(hull, 1025.0, extra_drag=fin_drag_coefficients(plant.physics.model))
     used = plant.physics.named.model.geom_fluid["uuv/hull"][1:4]
     # 1e-4: the XML holds the fit rounded to 4 decimals.
     assert used == pytest.approx([fit.blunt, fit.slender, fit.angular], abs=1e-4)
@@ -42,6 +43,6 @@ def test_analytic_drag_matches_simulation(speeds):
     plant = Plant(PlantConfig())
     hull = tuple(plant.physics.named.model.geom_size["uuv/hull"])
     c = plant.physics.named.model.geom_fluid["uuv/hull"][1:3]
-    k = axis_drag_coefficients(hull, c[0], c[1], 1025.0)
+    k = axis_drag_coefficients(hull, c[0], c[1], 1025.0) + fin_drag_coefficients(plant.physics.model)
     for (axis, force), v in speeds.items():
         assert v == pytest.approx((force / k[AXES[axis]]) ** 0.5, rel=0.02)

@@ -41,14 +41,8 @@ def _check_docking(s):
     assert s["solver_failures"] == 0 and s["rejected_samples"] == 0
 
 
-# Known failure, kept strict so that a fix is noticed. The `fluid` UUV capsizes under the
-# 4-DOF controller: Munk moments (MuJoCo's ellipsoid added-mass terms plus the SPEC
-# added-mass remainder in added_mass.py, i.e. counted twice) against BG = 2 cm
-# (22.8 N m/rad) roll and pitch it past 90 deg by t = 5 s (README, "MuJoCo plant").
-CAPSIZES = pytest.mark.xfail(strict=True, reason="fluid plant is unstable in roll/pitch (capsizes)")
 
 
-@CAPSIZES
 def test_fluid_case1_docks(fluid_case1):
     _check_docking(fluid_case1)
 
@@ -66,7 +60,6 @@ def test_fluid_case2_writes_outputs(fluid_case2):
         assert "MUJOCO_GL" in s["render_note"]
 
 
-@CAPSIZES
 def test_fluid_case2_docks(fluid_case2):
     _check_docking(json.loads((fluid_case2 / "summary.json").read_text()))
 

@@ -60,6 +60,9 @@ def test_uuv_in_place_but_moving_is_not_docked(plant):
 
 
 def test_uuv_pushed_down_touches_the_cradle(plant):
-    # 2 cm lower (NED +z) the hull meets the rails: contact is seen as cradle contact.
-    plant.set_state(_state_at_dock(5.0, offset_body=np.array([0, 0, 0.02])), 5.0)
+    # The rails sit 50 mm below the hull (models/hov_dock.xml): 4 cm lower (NED +z) it
+    # is still clear, 6 cm lower the hull meets the rails and that is cradle contact.
+    plant.set_state(_state_at_dock(5.0, offset_body=np.array([0, 0, 0.04])), 5.0)
+    assert not plant.cradle_contact()
+    plant.set_state(_state_at_dock(5.0, offset_body=np.array([0, 0, 0.06])), 5.0)
     assert plant.cradle_contact()

@@ -50,7 +50,10 @@ def test_thruster_wrench_equals_spec_theta(fidelity):
 
 
 def _run(fidelity, thrust, psi0=0.0, seconds=1.0):
-    plant = Plant(PlantConfig(scene=SceneConfig(fidelity=fidelity)))
+    # Without the tail fins: they make the fluid hull fore-aft asymmetric on purpose
+    # (heave pitches it, yaw drags it sideways), and these tests check the frame
+    # conventions by exact symmetry.
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity=fidelity, tail_fins=False)))
     plant.reset(np.array([0, 0, 0, psi0, 0, 0, 0, 0]), FAR)
     for _ in range(round(seconds / 0.01)):
         s = plant.step(thrust, 0.01)

@@ -18,7 +18,19 @@ heave, and C_angular the same way for yaw. The hull semi-axes are a design choic
 (models/uuv.xml): with the SPEC's sway drag about twice its heave drag, the
 ellipsoid must be taller than wide, or no coefficients reach 15 %.
 
-``measure_steady_speeds`` checks the result by simulation in the full plant.
+The hull is not the only drag: the horizontal tail fins (models/uuv.xml) are thin
+ellipsoids of their own with fixed coefficients, and their drag along each axis
+(``fin_drag_coefficients``, mostly heave: about 106 |w| w N for the pair) is part of
+the total the fit matches, ``k_i = k_hull_i + k_fins_i``.
+
+``measure_steady_speeds`` checks the result by simulation in the full plant, attitude
+free: under pure heave thrust the fins' drag at the tail pitches the vehicle against
+its BG (13 deg at 800 N), which leaves the heave speed within 0.2 % of the level one.
+
+The hull's Kutta lift coefficient is 0, not MuJoCo's default 1: Kutta-Joukowski
+lift needs a sharp trailing edge, which the fins have and a bluff ellipsoid hull does
+not; with 1, the hull under pure heave thrust is unstable in surge (it starts to glide:
+0.6 m/s surge and 0.68 m/s heave at 400 N, SPEC 1.23 m/s).
 Run ``python -m plant_mujoco calibrate`` to print both.
 """
 
@@ -46,7 +58,7 @@ class FluidCoef:
     blunt: float
     slender: float
     angular: float
-    kutta: float = 1.0
+    kutta: float = 0.0
     magnus: float = 1.0
 
     def as_tuple(self) -> tuple[float, float, float, float, float]:
@@ -92,6 +104,18 @@ def spec_speed(axis: str, force: float, spec: SpecParams = SpecParams()) -> floa
     return steady_speed(spec.lin_damping[i], spec.quad_damping[i], force)
 
 
+def fin_drag_coefficients(model) -> np.ndarray:
+    """Summed k_i (N s^2/m^2) along the hull axes of the UUV's fin geoms (names ``*fin*``)
+    in a compiled MuJoCo model (fins are aligned with the hull axes)."""
+    total = np.zeros(3)
+    for g in range(model.ngeom):
+        name = model.id2name(g, "geom") or ""
+        if name.startswith("uuv/") and "fin" in name and model.geom_fluid[g, 0] > 0:
+            c = model.geom_fluid[g]
+            total += axis_drag_coefficients(tuple(model.geom_size[g]), c[1], c[2], float(model.opt.density))
+    return total
+
+
 def _relative_errors(k: np.ndarray, spec: SpecParams) -> np.ndarray:
     errs = []
     for axis, i in AXES.items():
@@ -104,13 +128,15 @@ def fit_fluidcoef(
     semi_axes: tuple[float, float, float],
     density: float = 1025.0,
     spec: SpecParams = SpecParams(),
+    extra_drag: np.ndarray = np.zeros(3),
 ) -> FluidCoef:
-    """Minimax fit of (blunt, slender) for surge/sway/heave and angular for yaw."""
+    """Minimax fit of (blunt, slender) for surge/sway/heave and angular for yaw;
+    `extra_drag` is the fixed drag of other geoms (the fins) along each axis."""
 
     def worst(p: np.ndarray) -> float:
         if p[0] <= 0 or p[1] < 0:
             return 1e9
-        k = axis_drag_coefficients(semi_axes, p[0], p[1], density)
+        k = axis_drag_coefficients(semi_axes, p[0], p[1], density) + extra_drag
         return float(np.abs(_relative_errors(k, spec)).max())
 
     lin = minimize(worst, x0=[0.5, 0.25], method="Nelder-Mead",
@@ -177,10 +203,12 @@ def calibration_table() -> str:
     plant = Plant(PlantConfig())
     hull = plant.physics.named.model.geom_size["uuv/hull"]
     density = float(plant.physics.model.opt.density)
-    fit = fit_fluidcoef(tuple(hull), density)
+    fins = fin_drag_coefficients(plant.physics.model)
+    fit = fit_fluidcoef(tuple(hull), density, extra_drag=fins)
     used = plant.physics.named.model.geom_fluid["uuv/hull"][1:6]
     lines = [
         f"hull semi-axes {tuple(round(float(v), 4) for v in hull)} m, density {density:g} kg/m^3",
+        f"fin drag k (surge, sway, heave) {' '.join(f'{v:.2f}' for v in fins)} N s^2/m^2",
         f"fit fluidcoef   {' '.join(f'{v:.4f}' for v in fit.as_tuple())}",
         f"model fluidcoef {' '.join(f'{v:.4f}' for v in used)}",
         "",

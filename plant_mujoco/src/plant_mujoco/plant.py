@@ -125,14 +125,15 @@ class Plant:
         # Kirchhoff/Munk terms below). MuJoCo's ellipsoid model would add the Munk and
         # gyroscopic terms of its own potential-flow virtual mass (28, 330, 111 kg for
         # this hull) on top; zeroing its virtual mass and inertia (geom_fluid[6:12],
-        # computed at compile time) leaves its drag, Kutta and Magnus lift only.
-        for g in self._uuv_geom_ids():
-            self.physics.model.geom_fluid[g, 6:12] = 0.0
+        # computed at compile time and again by mj_setConst, so zeroed after it) leaves
+        # its drag, Kutta and Magnus lift only.
         # Free joint: 3 world-frame translational dofs, 3 body-frame rotational dofs.
         dofs = self._free_dofs()
         self.physics.model.dof_armature[dofs[:3]] = arm
         self.physics.model.dof_armature[dofs[3:]] = spec.added_inertia
         mujoco.mj_setConst(self.physics.model.ptr, self.physics.data.ptr)
+        for g in self._uuv_geom_ids():
+            self.physics.model.geom_fluid[g, 6:12] = 0.0
         delta = np.array(spec.added_mass) - arm
         return AddedMassRemainder(delta, m_iso, rot_armature=np.array(spec.added_inertia))
 
@@ -144,8 +145,10 @@ class Plant:
         """Fluid fidelity: SPEC 6-DOF roll/pitch damping not already in MuJoCo's hull drag.
 
         Linear Kp = 3.0, Mq = 4.9 N m s (MuJoCo's inviscid model has none) and the part
-        of K|p|p = 101.6, M|q|q = 59.9 N m s^2 that the hull's angular drag (k =
-        7.0 and 47.9 for the fitted coefficients) does not already give.
+        of K|p|p = 101.6, M|q|q = 59.9 N m s^2 that the hull's angular drag (k = 38.7
+        and 62.8 N m s^2 for the fitted coefficients, so 62.9 and 0 remain) does not
+        already give. The fins add their own drag on top (their heave drag at the tail
+        damps pitch), which is the 6-DOF plant's and not the SPEC's.
         """
         if self.fidelity != "fluid" or not self.config.scene.roll_pitch_damping:
             return None

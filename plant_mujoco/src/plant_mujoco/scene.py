@@ -63,10 +63,10 @@ class SceneConfig:
     #: what MuJoCo's hull drag gives, as applied torques (plant.py).
     roll_pitch_damping: bool = True
     #: Fluid fidelity only: keep the horizontal tail fins of models/uuv.xml (Kutta-lift
-    #: weathervane moment ~ -230 U^2 alpha N m against the SPEC pitch Munk moment
-    #: 215 U^2 alpha). Off by default: fluidcoef is not yet refitted with the fins' heave
-    #: drag (~106 |w| w N for the pair), so the 15 % calibration would not hold.
-    tail_fins: bool = False
+    #: weathervane moment against the SPEC pitch Munk moment 215 u w). The hull's
+    #: fluidcoef is fitted with the fins' drag included, so turning them off leaves
+    #: the heave drag about 25 % low and the pitch unstable (for studies only).
+    tail_fins: bool = True
 
     def validate(self) -> None:
         if self.fidelity not in FIDELITIES:
