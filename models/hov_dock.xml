@@ -22,7 +22,10 @@
   - a probe-and-drogue funnel ahead of O receives the UUV's nose probe (tip 0.95 m
     ahead of G): 12 petals form a cone opening aft, mouth radius 0.26 m at x = 0.80 m,
     throat radius 0.035 m at x = 0.955 m; a stop plate closes the throat, its face at
-    x = 0.955 m, 5 mm ahead of the probe tip when G is at O.
+    x = 0.955 m, 5 mm ahead of the probe tip when G is at O. The petals are smooth
+    (friction 0.1; MuJoCo uses the larger friction of two geoms unless one has a higher
+    priority, hence priority 1): with the default 1, in Case I the probe, arriving with
+    0.86 m/s of sway, stuck on a petal for 6 s under full thrust before it seated.
   Site "throat" (x = 0.95 m) is where the probe tip sits when docked; the docking
   detector compares the probe with it. Site "O" marks the dock origin.
 
@@ -37,7 +40,7 @@
       <geom type="box" rgba="0.35 0.35 0.4 1" density="2000"/>
     </default>
     <default class="funnel">
-      <geom type="box" size="0.1366108 0.055 0.005" rgba="0.2 0.6 0.9 0.8" density="2000"/>
+      <geom type="box" size="0.1366108 0.055 0.005" rgba="0.2 0.6 0.9 0.8" density="2000" priority="1" friction="0.1 0.005 0.0001"/>
     </default>
   </default>
 

@@ -490,11 +490,11 @@ def crosstool_section(rep: Report) -> None:
          "docks (1665 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
         ["<code>fmpy validate</code> on both FMUs", "No problems found"],
         ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> vs <code>uuv_plant.fmu</code> + "
-         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.53 cm; docked, capture 13.49 s"],
+         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.56 cm; docked, capture 13.25 s"],
         ["MuJoCo <code>matched</code> vs Rust RK4, open loop, re-synchronised every 1 s",
          "0.24 cm / 0.55 deg at timestep 0.01 s, 0.05 cm / 0.12 deg at 0.002 s"],
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
-         "both dock: Case I captured at 19.94 s (1.3 cm), Case II at 13.35 s (0.4 cm); roll at most "
+         "both dock: Case I captured at 15.37 s (0.8 cm), Case II at 13.35 s (0.4 cm); roll at most "
          "3.3 deg, pitch 7.6 deg (passive: BG 20 cm and tail fins)"],
     ], "text"))
     d = rep.results / "mujoco_case2"
