@@ -203,14 +203,21 @@ fn iteration_caps_of_one() {
     let o = run(&s, ControllerKind::Etqmpc, None, |_, _| {});
     assert_eq!(o.ctrl.stats().solver_failures, 0);
     assert_docked(&o, "max_iter = 1");
-    // A QP solver capped at one interior-point iteration fails every solve: every
-    // tick falls back (to the local law, as no plan is ever made), and the
-    // command stays finite and bounded throughout (asserted in `run`).
+    // A QP solver capped at one interior-point iteration fails every solve that
+    // needs the interior point (a QP whose solution has no active inequality is
+    // solved by the Riccati solver's unconstrained pass, with no interior-point
+    // iteration): those ticks fall back (to the shifted plan or the local law),
+    // and the command stays finite and bounded throughout (asserted in `run`).
     let mut s = case2();
     s.controller.nmpc.qp_max_iter = 1;
     let o = run(&s, ControllerKind::Mpc, None, |_, _| {});
     let st = o.ctrl.stats();
-    assert_eq!(st.solver_failures, st.solves);
     assert_eq!(st.solves, 2000);
-    assert!(o.pos < 0.1, "local law alone: {:.4} m", o.pos);
+    assert!(
+        st.solver_failures >= st.solves / 2,
+        "{} of {} solves failed",
+        st.solver_failures,
+        st.solves
+    );
+    assert!(o.pos < 0.1, "mostly the local law: {:.4} m", o.pos);
 }

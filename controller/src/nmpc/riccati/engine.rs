@@ -322,6 +322,24 @@ impl RiccatiCache {
     /// `condense_gradient`), then the back-substitution of the slacks and the
     /// inequality directions into `dir`.
     pub fn solve_newton(&mut self, d: &QpData, identity: bool) {
+        self.riccati_pass(d);
+        let n = self.n;
+        let dir = &mut self.dir;
+        for k in 1..=n {
+            let j = k - 1;
+            for c in 0..4 {
+                let dv = dir.x[k][VEL + c];
+                dir.sv[j][c] = -(self.rho.sv[j][c] + self.h_vs[j][c] * dv) / self.h_ss[j][c];
+            }
+        }
+        dir.st = -(self.g_st + self.h_xst.dot(&dir.x[n])) / self.h_stst;
+        self.inequality_directions(d, identity);
+    }
+
+    /// The LQR part of a Newton solve (after `factor`): the backward pass over the
+    /// reduced gradients `g_u`, `g_x` (k < N) and `p_vec[N]` with the dynamics'
+    /// residuals `res.y`, then the forward pass into `dir.x`, `dir.u`, `dir.y`.
+    pub fn riccati_pass(&mut self, d: &QpData) {
         let n = self.n;
         for k in (0..n).rev() {
             let ct = -self.res.y[k];
@@ -341,15 +359,6 @@ impl RiccatiCache {
             dir.u[k] = du;
             dir.x[k + 1] = xn;
         }
-        for k in 1..=n {
-            let j = k - 1;
-            for c in 0..4 {
-                let dv = dir.x[k][VEL + c];
-                dir.sv[j][c] = -(self.rho.sv[j][c] + self.h_vs[j][c] * dv) / self.h_ss[j][c];
-            }
-        }
-        dir.st = -(self.g_st + self.h_xst.dot(&dir.x[n])) / self.h_stst;
-        self.inequality_directions(d, identity);
     }
 
     /// `ds = -r_z - G d`, `dz = W^-2 G d + rho` for every group.

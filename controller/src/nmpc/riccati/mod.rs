@@ -10,6 +10,8 @@
 //! - The terminal second-order cone uses Nesterov-Todd scaling; its block
 //!   `G' W^-2 G` is a dense 9x9 over `(dx_N, st)`, and eliminating the terminal
 //!   slack `st` leaves a dense terminal cost-to-go `P_N`.
+//! - Before the interior point, the QP without its inequalities is solved by one
+//!   Riccati pass; where that meets every inequality it is the solution.
 //! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
 //! - Failures (non-finite numbers, a factor that is not positive definite, a
 //!   stalled step, the iteration cap, a rate weight) are reported as a status;
@@ -19,6 +21,7 @@ mod cache;
 mod engine;
 mod soc;
 mod solver;
+mod unconstrained;
 
 pub use solver::RiccatiQp;
 

@@ -48,6 +48,13 @@ impl RiccatiQp {
             return QpOutcome::failed(QpStatus::Unsupported);
         }
         self.load(data);
+        if self.cache.solve_unconstrained(data) {
+            self.write(data, sol);
+            return QpOutcome {
+                status: QpStatus::Solved,
+                iterations: 0,
+            };
+        }
         let c = &mut self.cache;
         // Start point: the Newton step from zero with identity scaling, i.e. the
         // minimiser of f + 0.5 ||G z - h||^2 on the dynamics, shifted inside.
