@@ -1,5 +1,5 @@
 //! The acoustic link between the UUV's sensors and the controller (issue #7), for
-//! the scenario runner.
+//! the scenario runner and the controller FMU (both through [`LinkedSensor`]).
 //!
 //! **Encoder (sensor side).** Every tick the sensor samples the state; the sensor
 //! side runs the quantizer of SPEC §7 (same settings and frame as the controller's
@@ -45,6 +45,9 @@ use crate::thrusters::{Thrust, Wrench};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+mod sensor;
+pub use sensor::LinkedSensor;
+
 /// splitmix64 (Steele, Lea, Flood 2014): expands a seed into generator state.
 pub fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -56,7 +59,7 @@ pub fn splitmix64(state: &mut u64) -> u64 {
 
 /// xoshiro256** 1.0 (Blackman, Vigna 2018): small, fast, statistically solid; not
 /// cryptographic. All randomness of the link comes from one instance.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rng {
     s: [u64; 4],
 }
@@ -238,7 +241,7 @@ impl LinkSettings {
 }
 
 /// Counters of a link since construction.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkStats {
     /// Sensor samples offered.
     pub samples: u64,
@@ -290,15 +293,23 @@ pub fn predict_forward(
     k_now: usize,
     dt: f64,
 ) -> State {
-    let mut x = *x;
-    for u in &thrusts[k_sample.min(k_now)..k_now] {
-        x = model.rk4(&x, u, &Wrench::zeros(), dt);
-    }
-    x
+    roll_forward(model, x, &thrusts[k_sample.min(k_now)..k_now], dt)
+}
+
+/// Roll `x` forward on the nominal model, one tick of `dt` per thrust.
+pub fn roll_forward<'a>(
+    model: &Uuv,
+    x: &State,
+    thrusts: impl IntoIterator<Item = &'a Thrust>,
+    dt: f64,
+) -> State {
+    thrusts
+        .into_iter()
+        .fold(*x, |x, u| model.rk4(&x, u, &Wrench::zeros(), dt))
 }
 
 /// One message: the changed channels' values in the quantizer's frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Message {
     t_sample: f64,
     mask: u8,
@@ -308,7 +319,7 @@ struct Message {
 }
 
 /// Encoder, channel and receiver (see the module documentation).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Link {
     settings: LinkSettings,
     feedback: FeedbackSettings,
@@ -359,6 +370,17 @@ impl Link {
 
     pub fn stats(&self) -> &LinkStats {
         &self.stats
+    }
+
+    /// Room for `messages` in flight, so that the steady state does not allocate.
+    pub fn reserve(&mut self, messages: usize) {
+        self.in_flight
+            .reserve(messages.saturating_sub(self.in_flight.len()));
+    }
+
+    /// Bits of the largest message (a keyframe: every channel).
+    pub fn max_message_bits(&self) -> u64 {
+        self.message_bits(0xff)
     }
 
     /// Bits of the message carrying the channels in `mask`.

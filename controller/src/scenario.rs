@@ -6,7 +6,7 @@ use crate::docking::{ControllerKind, ControllerSettings, DockingController};
 use crate::error::{self, ConfigError, Error};
 use crate::feedback::DockState;
 use crate::frames::ned_to_body;
-use crate::link::{predict_forward, Link, LinkSettings, LinkStats};
+use crate::link::{LinkSettings, LinkStats, LinkedSensor};
 use crate::metrics::{Metrics, RunFacts, TickRecord};
 use crate::model::{State, Uuv};
 use crate::planner::DockMotion;
@@ -195,32 +195,23 @@ impl Scenario {
         }
         let mut settings = self.controller.clone();
         settings.feedback.quantize = false;
-        let mut link = Link::new(self.link.clone(), &sensor).map_err(|e| e.within("link"))?;
+        let dt = self.dt();
+        let mut link =
+            LinkedSensor::new(self.link.clone(), &sensor, dt).map_err(|e| e.within("link"))?;
         let x0 = State::from(self.uuv0);
         let mut ctrl = DockingController::new(kind, &settings, &x0, &self.dock)?;
         let plant: Uuv = settings.uuv()?;
-        let dt = self.dt();
         let steps = self.steps();
-        let lost = State::from_element(f64::NAN);
-        // The controller's own model and thrust history, for latency compensation.
+        // The controller's own model, for latency compensation.
         let nominal = settings.uuv()?;
-        let mut thrusts = Vec::with_capacity(steps);
         let mut log = Vec::with_capacity(steps);
         let mut x = x0;
         for k in 0..steps {
             let t = k as f64 * dt;
             let dock = self.dock_state(t);
-            link.send(t, &x, &dock, &ctrl.plan().reference(t));
-            let x_meas = match link.receive(t) {
-                None => lost,
-                Some(d) if self.link.compensate_latency => {
-                    let k_sample = (d.t_sample / dt).round() as usize;
-                    predict_forward(&nominal, &d.x, &thrusts, k_sample, k, dt)
-                }
-                Some(d) => d.x,
-            };
+            let x_meas = link.sample(k as u64, &x, &dock, &ctrl.plan().reference(t), &nominal);
             let out = ctrl.step(t, &x_meas, &dock);
-            thrusts.push(out.thrust);
+            link.record(&out.thrust);
             log.push(tick_record(t, x, &out));
             x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
         }

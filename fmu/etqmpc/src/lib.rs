@@ -19,6 +19,12 @@
 //! - A sample with a non-finite input is lost: the last quantized state is held,
 //!   a warning is logged (fmi2Warning), outputs stay finite; `rejectedSamples`
 //!   counts such samples.
+//! - `link.*` parameters put the acoustic link of `controller::link` between the
+//!   inputs and the controller (all zero: no link, the default): the inputs are the
+//!   sensors' readings, quantized and sent by the link's sensor side; each tick the
+//!   controller gets the newest delivered state, rolled forward over its age (with
+//!   `link.compensateLatency`), or a lost sample. The same code as the scenario
+//!   runner's `run_linked`, so an FMU run and a Rust run agree bit for bit.
 //! - FMU state: parameters, inputs, outputs and a [`ControllerSnapshot`]; on
 //!   restore the controller is rebuilt from the stored parameters and initial
 //!   inputs (planning is deterministic) unless the instance already holds that
@@ -27,7 +33,8 @@
 use controller::docking::{ControllerSnapshot, DockingController};
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
-use controller::{DockMotion, Error, State, Thrust, Thrusters};
+use controller::link::LinkedSensor;
+use controller::{DockMotion, Error, State, Thrust, Thrusters, Uuv};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -71,6 +78,8 @@ struct Data {
     transmissions: i32,
     solver_failures: i32,
     rejected_samples: i32,
+    link_messages_lost: i32,
+    link_bits_sent: i32,
     params: Params,
     /// Set by `fmi2ExitInitializationMode`.
     start: Option<Start>,
@@ -84,11 +93,23 @@ struct Run {
     start: Start,
     ctrl: DockingController,
     thrusters: Thrusters,
+    /// The acoustic link and the nominal model its latency compensation uses.
+    link: Option<(LinkedSensor, Uuv)>,
 }
 
 impl Run {
     fn build(params: &Params, start: &Start) -> Result<Self, String> {
-        let (kind, settings) = params.settings()?;
+        let (kind, mut settings) = params.settings()?;
+        let link = match params.link.settings()? {
+            None => None,
+            Some(l) => {
+                // The sensor side quantizes; the controller gets the state as sent.
+                let sensor = LinkedSensor::new(l, &settings.feedback, settings.nmpc.dt)
+                    .map_err(|e| format!("parameter `link.{}`: {}", e.field, e.message))?;
+                settings.feedback.quantize = false;
+                Some((sensor, settings.uuv().map_err(|e| e.to_string())?))
+            }
+        };
         let mut uuv0 = State::from(start.uuv);
         uuv0[3] = heading(uuv0[3]);
         let h = &start.hov;
@@ -119,6 +140,7 @@ impl Run {
             start: start.clone(),
             ctrl,
             thrusters,
+            link,
         })
     }
 }
@@ -144,6 +166,7 @@ type Counter = (&'static str, fn(&mut Controller) -> &mut i32, &'static str);
 struct Saved {
     data: Data,
     controller: Option<ControllerSnapshot>,
+    link: Option<LinkedSensor>,
 }
 
 pub struct Controller {
@@ -160,6 +183,12 @@ impl Controller {
         self.data.solver_failures = count(st.solver_failures);
         self.data.transmissions = count(c.transmissions());
         self.data.rejected_samples = count(c.feedback().lost_samples());
+        if let Some((link, _)) = &run.link {
+            let ls = link.stats();
+            self.data.transmissions = count(ls.channel_updates);
+            self.data.link_messages_lost = count(ls.messages_lost);
+            self.data.link_bits_sent = count(ls.bits_sent);
+        }
     }
 
     fn non_finite_inputs(&self) -> Vec<String> {
@@ -256,7 +285,7 @@ impl Model for Controller {
             (
                 "transmissions",
                 |m| &mut m.data.transmissions,
-                "transmitted quantized channel updates so far",
+                "transmitted quantized channel updates so far (with a link: sent over it)",
             ),
             (
                 "solverFailures",
@@ -266,7 +295,7 @@ impl Model for Controller {
             (
                 "rejectedSamples",
                 |m| &mut m.data.rejected_samples,
-                "input samples lost to non-finite values (last quantized state held)",
+                "samples lost to non-finite values or, with a link, ticks at which nothing arrived",
             ),
         ];
         for (name, place, what) in counters {
@@ -325,6 +354,62 @@ impl Model for Controller {
                 .parameter()
                 .describe("what is quantized: 0 absolute, 1 dock_relative, 2 error"),
         );
+        v.push(
+            Variable::real("link.loss", |m: &mut Self| &mut m.data.params.link.loss)
+                .parameter()
+                .describe("acoustic link: mean fraction of messages lost, in [0, 1] (0 with latency and bandwidth 0: no link)"),
+        );
+        v.push(
+            Variable::real("link.burstLength", |m: &mut Self| {
+                &mut m.data.params.link.burst_length
+            })
+            .parameter()
+            .describe("mean loss burst in messages (Gilbert model); 0: independent loss"),
+        );
+        v.push(
+            Variable::real("link.latency", |m: &mut Self| {
+                &mut m.data.params.link.latency
+            })
+            .parameter()
+            .unit("s")
+            .describe("delay from the end of a message's transmission to its arrival, in [0, 10]"),
+        );
+        v.push(
+            Variable::real("link.bandwidth", |m: &mut Self| {
+                &mut m.data.params.link.bandwidth
+            })
+            .parameter()
+            .unit("bit/s")
+            .describe("link capacity; 0: unlimited"),
+        );
+        v.push(
+            Variable::integer("link.seed", |m: &mut Self| &mut m.data.params.link.seed)
+                .parameter()
+                .describe("seed of the link's loss draws, >= 0"),
+        );
+        v.push(
+            Variable::boolean("link.compensateLatency", |m: &mut Self| {
+                &mut m.data.params.link.compensate_latency
+            })
+            .parameter()
+            .describe("roll each delivered state forward over its age on the nominal model"),
+        );
+        // Last, so that the value references of the SPEC §10 variables stay as they were.
+        let link_counters: [Counter; 2] = [
+            (
+                "link.messagesLost",
+                |m| &mut m.data.link_messages_lost,
+                "messages the link lost so far (0 without a link)",
+            ),
+            (
+                "link.bitsSent",
+                |m| &mut m.data.link_bits_sent,
+                "bits put on the link so far (0 without a link)",
+            ),
+        ];
+        for (name, place, what) in link_counters {
+            v.push(Variable::integer(name, place).output().describe(what));
+        }
         v
     }
 
@@ -350,6 +435,8 @@ impl Model for Controller {
                 transmissions: 0,
                 solver_failures: 0,
                 rejected_samples: 0,
+                link_messages_lost: 0,
+                link_bits_sent: 0,
                 params: Params::default(),
                 start: None,
                 ticks: 0,
@@ -415,7 +502,18 @@ impl Model for Controller {
         let mut sum = Thrust::zeros();
         let mut triggered = false;
         for j in 0..k {
-            let out = run.ctrl.step(self.data.ticks as f64 * ts, &x, &dock);
+            let tick = self.data.ticks;
+            let t_tick = tick as f64 * ts;
+            let out = match &mut run.link {
+                None => run.ctrl.step(t_tick, &x, &dock),
+                Some((link, nominal)) => {
+                    let x_d = run.ctrl.plan().reference(t_tick);
+                    let x_meas = link.sample(tick, &x, &dock, &x_d, nominal);
+                    let out = run.ctrl.step(t_tick, &x_meas, &dock);
+                    link.record(&out.thrust);
+                    out
+                }
+            };
             self.data.ticks += 1;
             if j == 0 {
                 self.data.reference.copy_from_slice(out.x_d.as_slice());
@@ -444,6 +542,10 @@ impl Model for Controller {
         fmi2::blob::to_bytes(&Saved {
             data: self.data.clone(),
             controller: self.run.as_ref().map(|r| r.ctrl.snapshot()),
+            link: self
+                .run
+                .as_ref()
+                .and_then(|r| r.link.as_ref().map(|(l, _)| l.clone())),
         })
     }
 
@@ -464,6 +566,14 @@ impl Model for Controller {
                 run.ctrl
                     .restore(snap)
                     .map_err(|e| format!("cannot restore the controller: {e}"))?;
+                match (&mut run.link, saved.link) {
+                    (Some((link, _)), Some(mut l)) => {
+                        l.reserve();
+                        *link = l;
+                    }
+                    (None, None) => {}
+                    _ => return Err("FMU state is inconsistent (link without a link parameter set or vice versa)".into()),
+                }
                 Some(run)
             }
             (None, None) => None,
@@ -513,6 +623,14 @@ mod tests {
             "quant.delta",
             "quantize",
             "quant.frame",
+            "link.loss",
+            "link.burstLength",
+            "link.latency",
+            "link.bandwidth",
+            "link.seed",
+            "link.compensateLatency",
+            "link.messagesLost",
+            "link.bitsSent",
         ] {
             expected.push(n.into());
         }
@@ -532,8 +650,8 @@ mod tests {
     fn model_description_has_every_output() {
         let md = xml::model_description::<Controller>();
         assert!(md.contains(r#"modelIdentifier="etqmpc""#));
-        // 6 thrust + 4 tau + 8 ref + 2 Booleans + 4 counters.
-        assert_eq!(xml::output_indices(&Controller::variables()).len(), 24);
+        // 6 thrust + 4 tau + 8 ref + 2 Booleans + 6 counters.
+        assert_eq!(xml::output_indices(&Controller::variables()).len(), 26);
         assert!(md.contains(r#"<ScalarVariable name="quant.frame""#));
     }
 }

@@ -4,6 +4,7 @@
 use crate::{HOV_NAMES, STATE_NAMES};
 use controller::docking::{ControllerKind, ControllerSettings};
 use controller::feedback::QuantFrame;
+use controller::link::{LinkSettings, LossModel};
 use serde::{Deserialize, Serialize};
 
 /// The FMU parameters (SPEC §10), mapped onto [`ControllerSettings`].
@@ -19,6 +20,94 @@ pub(crate) struct Params {
     pub(crate) quant_delta: f64,
     pub(crate) quantize: bool,
     pub(crate) quant_frame: i32,
+    pub(crate) link: LinkParams,
+}
+
+/// The acoustic link between the sensors and this controller (SPEC §10 extension,
+/// issue #7); all zero is no link at all (the inputs reach the controller as is).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct LinkParams {
+    /// Mean fraction of messages lost, [0, 1] (below 1 with bursts).
+    pub(crate) loss: f64,
+    /// Mean burst length in messages (Gilbert model), 0 for independent loss, else [1, 1e6].
+    pub(crate) burst_length: f64,
+    pub(crate) latency: f64,
+    pub(crate) bandwidth: f64,
+    pub(crate) seed: i32,
+    pub(crate) compensate_latency: bool,
+}
+
+impl Default for LinkParams {
+    fn default() -> Self {
+        let l = LinkSettings::default();
+        Self {
+            loss: 0.0,
+            burst_length: 0.0,
+            latency: l.latency,
+            bandwidth: l.bandwidth,
+            seed: l.seed as i32,
+            compensate_latency: l.compensate_latency,
+        }
+    }
+}
+
+impl LinkParams {
+    /// The link settings, or `None` for no link (ideal: no loss, latency, bandwidth limit).
+    pub(crate) fn settings(&self) -> Result<Option<LinkSettings>, String> {
+        let param = |name: &str, range: &str, v: f64| {
+            format!("parameter `link.{name}` must be {range}, got {v}")
+        };
+        if !(0.0..=1.0).contains(&self.loss) {
+            return Err(param("loss", "in [0, 1]", self.loss));
+        }
+        let b = self.burst_length;
+        if !(b == 0.0 || (1.0..=1e6).contains(&b)) {
+            return Err(param(
+                "burstLength",
+                "0 (independent loss) or in [1, 1e6]",
+                b,
+            ));
+        }
+        if self.seed < 0 {
+            return Err(format!(
+                "parameter `link.seed` must be >= 0, got {}",
+                self.seed
+            ));
+        }
+        let loss = if self.loss == 0.0 {
+            LossModel::None
+        } else if b == 0.0 {
+            LossModel::Independent { p: self.loss }
+        } else {
+            // Gilbert: P(good -> bad) = loss / (1 - loss) / burst must be a probability.
+            let max = b / (1.0 + b);
+            if self.loss > max {
+                return Err(param(
+                    "loss",
+                    &format!("at most burstLength / (1 + burstLength) = {max:.6} with bursts"),
+                    self.loss,
+                ));
+            }
+            LossModel::bursty(self.loss, b)
+        };
+        let s = LinkSettings {
+            seed: self.seed as u64,
+            loss,
+            latency: self.latency,
+            bandwidth: self.bandwidth,
+            compensate_latency: self.compensate_latency,
+            ..LinkSettings::default()
+        };
+        s.validate().map_err(|e| {
+            format!(
+                "{} (link.{}): {}",
+                fmu_name(&format!("link.{}", e.field)),
+                e.field,
+                e.message
+            )
+        })?;
+        Ok((!s.is_ideal()).then_some(s))
+    }
 }
 
 impl Default for Params {
@@ -35,6 +124,7 @@ impl Default for Params {
             quant_delta: s.feedback.quantizer.delta,
             quantize: s.feedback.quantize,
             quant_frame: 0,
+            link: LinkParams::default(),
         }
     }
 }
@@ -49,6 +139,8 @@ pub(crate) fn fmu_name(field: &str) -> String {
         ("thrusters.u_max", "parameter `thrustMax`"),
         ("feedback.quantizer.xmin", "parameter `quant.xmin`"),
         ("feedback.quantizer.delta", "parameter `quant.delta`"),
+        ("link.latency", "parameter `link.latency`"),
+        ("link.bandwidth", "parameter `link.bandwidth`"),
         ("dock.u", "input `hov.u`"),
         ("dock.v", "input `hov.v`"),
     ];
@@ -129,6 +221,39 @@ mod tests {
             assert!(e.contains(name), "{name}: {e}");
         }
         assert!(Params::default().settings().is_ok());
+    }
+
+    #[test]
+    fn invalid_link_parameters_name_the_fmu_parameter() {
+        type LinkBreaker = fn(&mut LinkParams);
+        let cases: [(LinkBreaker, &str); 6] = [
+            (|l| l.loss = 1.5, "`link.loss`"),
+            (|l| l.burst_length = 0.5, "`link.burstLength`"),
+            (
+                |l| {
+                    l.loss = 0.99;
+                    l.burst_length = 10.0
+                },
+                "`link.loss`",
+            ),
+            (|l| l.latency = -1.0, "`link.latency`"),
+            (|l| l.bandwidth = 0.5, "`link.bandwidth`"),
+            (|l| l.seed = -1, "`link.seed`"),
+        ];
+        for (break_it, name) in cases {
+            let mut l = LinkParams::default();
+            break_it(&mut l);
+            let e = l.settings().unwrap_err();
+            assert!(e.contains(name), "{name}: {e}");
+        }
+        assert_eq!(LinkParams::default().settings(), Ok(None));
+        let l = LinkParams {
+            loss: 0.1,
+            burst_length: 50.0,
+            ..Default::default()
+        };
+        let s = l.settings().unwrap().unwrap();
+        assert!((s.loss.mean_loss() - 0.1).abs() < 1e-12);
     }
 
     #[test]

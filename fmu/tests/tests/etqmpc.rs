@@ -432,6 +432,104 @@ fn gauss_seidel_matches_in_process(case: u8) {
     assert!(reference.metrics.final_position_error < 0.03);
 }
 
+/// Case II behind a lossy, late, bandwidth-limited link.
+fn lossy_link(s: &mut Scenario) {
+    s.link.loss = controller::link::LossModel::bursty(0.1, 20.0);
+    s.link.latency = 0.2;
+    s.link.bandwidth = 5400.0;
+    s.link.seed = 7;
+}
+
+fn set_lossy_link(c: &Instance) {
+    assert_eq!(
+        c.set(
+            &[
+                "link.loss",
+                "link.burstLength",
+                "link.latency",
+                "link.bandwidth"
+            ],
+            &[0.1, 20.0, 0.2, 5400.0]
+        ),
+        Status::Ok
+    );
+    assert_eq!(c.set_int(&["link.seed"], &[7]), Status::Ok);
+}
+
+#[test]
+fn the_link_in_the_fmu_equals_the_scenario_runners() {
+    // The FMU's link parameters give the same closed loop as Scenario::run_linked
+    // (the same LinkedSensor), bit for bit (1e-12 would catch a tick's offset in
+    // the roll-forward or a different loss draw, which change the thrust by newtons).
+    let mut s = Scenario::case(2).unwrap();
+    lossy_link(&mut s);
+    let reference = s.run_linked(ControllerKind::Etqmpc, false).unwrap();
+    let (c, st) = try_controller("link", &s, &s.uuv0, set_lossy_link);
+    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+    let mut lp = Loop::new(2);
+    let mut du = 0.0_f64;
+    for rec in &reference.log {
+        lp.step(&c);
+        let u = thrust_of(&c);
+        du = (0..6).fold(du, |m, i| m.max((u[i] - rec.thrust[i]).abs()));
+    }
+    assert!(du <= 1e-12, "thrust differs by {du:e}");
+    let stats = reference.link.unwrap();
+    let (_, n) = c.get_int(&[
+        "link.messagesLost",
+        "link.bitsSent",
+        "transmissions",
+        "solves",
+    ]);
+    assert!(stats.messages_lost > 0);
+    assert_eq!(
+        (n[0] as u64, n[1] as u64, n[2] as u64, n[3] as u64),
+        (
+            stats.messages_lost,
+            stats.bits_sent,
+            stats.channel_updates,
+            reference.metrics.solves
+        )
+    );
+}
+
+#[test]
+fn fmu_state_with_a_link_reproduces_bit_for_bit() {
+    // The link's queue, loss-chain state and thrust ring are part of the FMU state.
+    let mut s = Scenario::case(2).unwrap();
+    lossy_link(&mut s);
+    let (c, st) = try_controller("link-state", &s, &s.uuv0, set_lossy_link);
+    assert_eq!(st, Status::Ok);
+    let a = *c.api();
+    let mut lp = Loop::new(2);
+    lp.run(&c, 150);
+    let (x, k) = (lp.x, lp.k);
+    let mut fs: fmi2FMUstate = std::ptr::null_mut();
+    unsafe { assert_eq!((a.get_fmu_state)(c.c, &mut fs), Status::Ok) };
+    let first = lp.run(&c, 150);
+    let blob = unsafe { serialize(&c, fs) };
+    let fresh = Instance::new(Fmu::controller(), "link-state-fresh");
+    let mut fs2: fmi2FMUstate = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (a.deserialize_fmu_state)(fresh.c, blob.as_ptr(), blob.len(), &mut fs2),
+            Status::Ok
+        );
+        assert_eq!(
+            (a.set_fmu_state)(fresh.c, fs2),
+            Status::Ok,
+            "{:?}",
+            fresh.take_log()
+        );
+        assert_eq!((a.free_fmu_state)(fresh.c, &mut fs2), Status::Ok);
+        assert_eq!((a.free_fmu_state)(c.c, &mut fs), Status::Ok);
+    }
+    let mut lp2 = Loop::new(2);
+    lp2.x = x;
+    lp2.k = k;
+    assert_eq!(lp2.run(&fresh, 150), first);
+}
+
 #[test]
 fn gauss_seidel_with_the_plant_fmu_equals_in_process_case_1() {
     gauss_seidel_matches_in_process(1);
@@ -538,7 +636,9 @@ fn a_step_of_five_ticks_runs_them_with_inputs_held() {
 fn invalid_parameters_fail_at_exit_init_naming_the_parameter() {
     let s = Scenario::case(1).unwrap();
     type Setter = fn(&Instance) -> Status;
-    let cases: [(&str, Setter); 8] = [
+    let cases: [(&str, Setter); 10] = [
+        ("`link.loss`", |c| c.set(&["link.loss"], &[1.5])),
+        ("`link.latency`", |c| c.set(&["link.latency"], &[-0.1])),
         ("`sigma`", |c| c.set(&["sigma"], &[0.0])),
         ("`sigma`", |c| c.set(&["sigma"], &[-1.0])),
         ("`N`", |c| c.set_int(&["N"], &[0])),

@@ -103,6 +103,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the FMU's control law (default etqmpc)")
     dk.add_argument("--duration", type=bounded(0.01, 600, "s"), default=20.0,
                     help="simulated time, s (default 20)")
+    dk.add_argument("--loss", type=bounded(0.0, 1.0, ""), default=0.0,
+                    help="acoustic link between the sensors and the FMU: mean fraction of messages lost "
+                         "(default 0; with --latency and --bandwidth 0 there is no link)")
+    dk.add_argument("--burst", type=bounded(0.0, 1e6, "messages"), default=0.0,
+                    help="mean loss burst in messages (Gilbert model); 0: independent loss (default)")
+    dk.add_argument("--latency", type=bounded(0.0, 10.0, "s"), default=0.0, help="link latency, s (default 0)")
+    dk.add_argument("--bandwidth", type=bounded(0.0, 1e9, "bit/s"), default=0.0,
+                    help="link capacity, bit/s (default 0: unlimited)")
+    dk.add_argument("--link-seed", type=bounded(0, 2**31 - 1, "", int), default=1,
+                    help="seed of the link's loss draws (default 1)")
+    dk.add_argument("--no-latency-compensation", action="store_true",
+                    help="act on the delivered state as is (default: rolled forward over its age)")
     dk.add_argument("--no-render", action="store_true", help="no PNG renders")
     dk.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -154,10 +166,13 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _dock(args: argparse.Namespace) -> int:
-    from .master import ClosedLoopError, DockRunConfig, run_dock, text_progress_line, write_outputs
+    from .master import ClosedLoopError, DockRunConfig, LinkConfig, run_dock, text_progress_line, write_outputs
 
+    link = LinkConfig(loss=args.loss, burst_length=args.burst, latency=args.latency, bandwidth=args.bandwidth,
+                      seed=args.link_seed, compensate_latency=not args.no_latency_compensation)
     config = DockRunConfig(fmu=args.fmu, case=args.case, fidelity=args.fidelity, current_ned=args.current,
-                           duration=args.duration, timestep=args.timestep, controller=args.controller)
+                           duration=args.duration, timestep=args.timestep, controller=args.controller,
+                           link=link)
     try:
         run = run_dock(config, progress=None if args.quiet else text_progress_line)
     except ClosedLoopError as e:
@@ -173,6 +188,9 @@ def _dock(args: argparse.Namespace) -> int:
     print(f"  final position error {100 * s['final_position_error']:.2f} cm, velocity error "
           f"{100 * s['final_velocity_error']:.2f} cm/s, solves {s['solves']}, max |thrust| {s['max_abs_thrust']:.1f} N, "
           f"max roll {s['max_roll_deg']:.2f} deg, pitch {s['max_pitch_deg']:.2f} deg, wall {s['wall_time_s']:.1f} s")
+    if not config.link.is_ideal():
+        print(f"  link: {s['link_messages_lost']} messages lost, {s['link_bits_per_second']:.0f} bit/s, "
+              f"{s['rejected_samples']} ticks without a sample")
     print(f"  {s['render_note'] or 'renders: ' + ', '.join(s['renders'])}; results in {args.out}/")
     return 0
 

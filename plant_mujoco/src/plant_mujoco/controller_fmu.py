@@ -35,7 +35,10 @@ UUV_INPUTS = tuple(f"uuv.{n}" for n in STATE_NAMES)
 HOV_INPUTS = ("hov.x", "hov.y", "hov.z", "hov.psi", "hov.u", "hov.v")
 THRUST_OUTPUTS = tuple(f"thrust[{i}]" for i in range(1, 7))
 REF_OUTPUTS = tuple(f"ref.{n}" for n in STATE_NAMES)
-COUNTERS = ("solves", "transmissions", "solverFailures", "rejectedSamples")
+COUNTERS = ("solves", "transmissions", "solverFailures", "rejectedSamples", "link.messagesLost", "link.bitsSent")
+#: The acoustic link's FMU parameters (issue #7; all zero: no link), by LinkConfig field.
+LINK_REALS = {"loss": "link.loss", "burst_length": "link.burstLength", "latency": "link.latency",
+              "bandwidth": "link.bandwidth"}
 FLAGS = ("triggered", "localMode")
 CONTROLLERS = {"etqmpc": 0, "mpc": 1, "bsc": 2}
 REQUIRED = UUV_INPUTS + HOV_INPUTS + THRUST_OUTPUTS + REF_OUTPUTS + COUNTERS + FLAGS + ("controller", "thrustMax")
@@ -150,6 +153,17 @@ class ControllerFmu:
             raise FmuError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
         self._call("fmi2SetInteger(controller)", -1.0, self._slave.setInteger,
                    self.refs(("controller",)), [CONTROLLERS[name]])
+
+    def set_link(self, link) -> None:
+        """The `link.*` parameters from a master.LinkConfig; before ``initialize``. The FMU
+        checks them again at fmi2ExitInitializationMode (its error names the parameter)."""
+        s = self._slave
+        reals = list(LINK_REALS.items())
+        self._call("fmi2SetReal(link.*)", -1.0, s.setReal, self.refs([n for _, n in reals]),
+                   [float(getattr(link, f)) for f, _ in reals])
+        self._call("fmi2SetInteger(link.seed)", -1.0, s.setInteger, self.refs(("link.seed",)), [int(link.seed)])
+        self._call("fmi2SetBoolean(link.compensateLatency)", -1.0, s.setBoolean,
+                   self.refs(("link.compensateLatency",)), [bool(link.compensate_latency)])
 
     def initialize(self, state: np.ndarray, dock: np.ndarray, start_time: float = 0.0) -> None:
         """Set up the experiment; the reference is planned from `state` and `dock` (SPEC §10)."""

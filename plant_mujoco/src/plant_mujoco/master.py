@@ -44,6 +44,38 @@ _NAN_TAIL = [math.nan] * (len(CLOSED_LOOP_COLUMNS) - len(TRAJECTORY_COLUMNS))
 
 
 @dataclass(frozen=True)
+class LinkConfig:
+    """The acoustic link between the plant's sensors and the controller, inside the FMU
+    (its ``link.*`` parameters, controller::link): all zero is no link."""
+
+    loss: float = 0.0  # mean fraction of messages lost
+    burst_length: float = 0.0  # mean loss burst (messages); 0: independent loss
+    latency: float = 0.0  # s
+    bandwidth: float = 0.0  # bit/s; 0: unlimited
+    seed: int = 1
+    compensate_latency: bool = True
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.loss) and 0.0 <= self.loss <= 1.0):
+            raise ValueError(f"link loss must be in [0, 1], got {self.loss}")
+        b = self.burst_length
+        if not (b == 0.0 or (math.isfinite(b) and 1.0 <= b <= 1e6)):
+            raise ValueError(f"link burst length must be 0 (independent loss) or in [1, 1e6] messages, got {b}")
+        if b > 0.0 and self.loss > b / (1.0 + b):
+            raise ValueError(f"link loss must be at most burst / (1 + burst) = {b / (1.0 + b):.6f} with bursts "
+                             f"of {b:g} messages, got {self.loss}")
+        if not (math.isfinite(self.latency) and 0.0 <= self.latency <= 10.0):
+            raise ValueError(f"link latency must be in [0, 10] s, got {self.latency}")
+        if not (self.bandwidth == 0.0 or (math.isfinite(self.bandwidth) and 1.0 <= self.bandwidth <= 1e9)):
+            raise ValueError(f"link bandwidth must be 0 (unlimited) or in [1, 1e9] bit/s, got {self.bandwidth}")
+        if not (isinstance(self.seed, int) and 0 <= self.seed <= 2**31 - 1):
+            raise ValueError(f"link seed must be an integer in [0, 2147483647], got {self.seed!r}")
+
+    def is_ideal(self) -> bool:
+        return self.loss == 0.0 and self.latency == 0.0 and self.bandwidth == 0.0
+
+
+@dataclass(frozen=True)
 class DockRunConfig:
     """What a closed-loop docking run depends on (all validated by ``validate``)."""
 
@@ -56,6 +88,7 @@ class DockRunConfig:
     controller: str = "etqmpc"
     hov: HovMotion = field(default_factory=HovMotion)
     state0: tuple[float, ...] = (0.0,) * 8  # SPEC §1, the UUV starts at rest at 0
+    link: LinkConfig = field(default_factory=LinkConfig)
 
     def validate(self) -> None:
         if self.case not in CASE_DISTURBANCE:
@@ -72,6 +105,7 @@ class DockRunConfig:
         if len(self.state0) != 8 or not all(math.isfinite(v) for v in self.state0):
             raise ValueError(f"state0 must be 8 finite numbers, got {self.state0}")
         self.hov.validate()
+        self.link.validate()
         self.scene().validate()
 
     def scene(self) -> SceneConfig:
@@ -146,6 +180,7 @@ def run_dock(config: DockRunConfig, progress: Progress | None = None) -> DockRun
     ctrl = ControllerFmu(config.fmu)
     try:
         ctrl.set_controller(config.controller)
+        ctrl.set_link(config.link)
         ctrl.initialize(plant.state().x, dock_inputs(config.hov, 0.0))
         run.thrust_max = ctrl.thrust_max()
         _loop(plant, ctrl, run, progress)
@@ -270,6 +305,12 @@ def summarize(run: DockRun, plant_config: PlantConfig | None = None) -> dict:
         "transmissions": run.counters.get("transmissions"),
         "solver_failures": run.counters.get("solverFailures"),
         "rejected_samples": run.counters.get("rejectedSamples"),
+        "link": {"loss": cfg.link.loss, "burst_length": cfg.link.burst_length, "latency_s": cfg.link.latency,
+                 "bandwidth_bps": cfg.link.bandwidth, "seed": cfg.link.seed,
+                 "compensate_latency": cfg.link.compensate_latency, "ideal": cfg.link.is_ideal()},
+        "link_messages_lost": run.counters.get("link.messagesLost"),
+        "link_bits_per_second": (run.counters["link.bitsSent"] / (int(commanded.sum()) * TICK)
+                                 if run.counters.get("link.bitsSent") and commanded.any() else 0.0),
         "triggers": int(np.nansum(run.column("triggered"))),
         "local_mode_ticks": int(np.nansum(run.column("local_mode"))),
         "max_abs_thrust": float(np.abs(thrust[:, commanded]).max()) if commanded.any() else 0.0,

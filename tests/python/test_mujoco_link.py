@@ -1,0 +1,68 @@
+"""The acoustic link in the fmpy master: `plant_mujoco dock --loss/--burst/--latency/--bandwidth`
+sets the controller FMU's `link.*` parameters (the link of controller::link runs inside the FMU,
+the same code as the Rust scenario runner's; fmu/tests checks that the two agree bit for bit)."""
+
+import json
+
+import pytest
+
+from fmu_common import fmu_path
+from plant_mujoco.cli import main
+from plant_mujoco.master import DockRunConfig, LinkConfig, run_dock, summarize
+
+
+@pytest.fixture(scope="module")
+def lossy_case1():
+    # 10 % independent loss, no latency: issue #7's headline setting. (With latency the
+    # MuJoCo plant does not dock: the roll-forward on the nominal model does not know the
+    # cradle's contact forces; README, "Reliability".)
+    link = LinkConfig(loss=0.1, seed=3)
+    return summarize(run_dock(DockRunConfig(fmu=fmu_path("etqmpc"), case=1, fidelity="matched", link=link)))
+
+
+def test_a_lossy_link_still_docks(lossy_case1):
+    s = lossy_case1
+    print({k: s[k] for k in ("docked", "final_position_error", "link_messages_lost", "link_bits_per_second",
+                             "rejected_samples", "solves")})
+    assert s["completed"] and s["docked"] and s["final_position_error"] < 0.05
+    # 10 % of 2000 messages lost: 140-260 is +-4.5 sigma of a binomial(2000, 0.1); a master
+    # that never set the parameters would report 0.
+    assert 140 <= s["link_messages_lost"] <= 260
+    # Every tick without an arrival is a lost sample for the controller.
+    assert s["rejected_samples"] == s["link_messages_lost"]
+    # A header per message and the changed channels' level indices: the 11-12 kbit/s of
+    # the Rust Monte Carlo (README), far below the 51.2 kbit/s of raw 8 x 64-bit states.
+    assert 5000 < s["link_bits_per_second"] < 20000
+    assert s["link"] == {"loss": 0.1, "burst_length": 0.0, "latency_s": 0.0, "bandwidth_bps": 0.0, "seed": 3,
+                         "compensate_latency": True, "ideal": False}
+
+
+def test_no_link_by_default():
+    s = summarize(run_dock(DockRunConfig(fmu=fmu_path("etqmpc"), case=1, fidelity="matched", duration=1.0)))
+    assert s["link"]["ideal"] and s["link_messages_lost"] == 0 and s["link_bits_per_second"] == 0.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--loss", "1.5"], "--loss: needs a number in [0, 1]"),
+    (["--latency", "-1"], "--latency: needs a number in [0, 10] s"),
+    (["--bandwidth", "nan"], "--bandwidth: needs a number in [0, 1e+09] bit/s"),
+    (["--burst", "0.5"], "link burst length must be 0 (independent loss) or in [1, 1e6]"),
+    (["--loss", "0.99", "--burst", "10"], "link loss must be at most burst / (1 + burst)"),
+])
+def test_bad_link_options_name_the_option(tmp_path, capsys, args, message):
+    code = None
+    try:
+        code = main(["dock", "--fmu", str(fmu_path("etqmpc")), "--out", str(tmp_path), "--quiet", *args])
+    except SystemExit as e:  # argparse's own range errors
+        code = e.code
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_link_options_reach_summary_json(tmp_path):
+    assert main(["dock", "--fmu", str(fmu_path("etqmpc")), "--fidelity", "matched", "--duration", "2",
+                 "--loss", "0.3", "--burst", "5", "--bandwidth", "14000", "--link-seed", "9",
+                 "--out", str(tmp_path), "--quiet", "--no-render"]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["link"]["burst_length"] == 5.0 and s["link"]["bandwidth_bps"] == 14000.0
+    assert s["link_messages_lost"] > 0 and 0 < s["link_bits_per_second"] <= 14000.0
