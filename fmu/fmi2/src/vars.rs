@@ -262,6 +262,8 @@ pub fn base_unit(unit: &str) -> Option<&'static str> {
         "N" => r#"kg="1" m="1" s="-2""#,
         "N.m" => r#"kg="1" m="2" s="-2""#,
         "kg" => r#"kg="1""#,
+        // A bit is a count (dimensionless), so a bit rate is 1/s.
+        "bit/s" => r#"s="-1""#,
         _ => return None,
     })
 }
