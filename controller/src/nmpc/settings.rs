@@ -52,9 +52,7 @@ pub struct NmpcSettings {
     /// Lipschitz constant H of the dynamics used by the tightening, 1/s (default 1).
     pub lipschitz: f64,
     /// SQP stop tolerance (default 1e-6) on the largest multiple-shooting defect and on
-    /// the cost change of the last step relative to max(1, cost), or, once the steps
-    /// contract, on the changes of the cost and of every stage's thrust (relative
-    /// to Umax) that the remaining steps are estimated to make.
+    /// the cost change of the last step relative to max(1, cost).
     pub kkt_tol: f64,
     /// SQP iteration cap (default 10).
     pub max_iter: usize,

@@ -40,8 +40,7 @@ pub struct SolveInfo {
     /// Interior-point iterations summed over the QPs.
     pub qp_iterations: u32,
     /// Last stop measure: max of the largest defect and the cost change of the
-    /// last step relative to max(1, cost) or, where smaller, the estimated
-    /// remaining change (see `StopTest`).
+    /// last step relative to max(1, cost).
     pub kkt: f64,
     /// Whether the KKT tolerance was met (always false in RTI mode after one QP
     /// unless the first step was already below it).
@@ -97,9 +96,6 @@ pub struct Nmpc {
     defects: Vec<State>,
     trial_xs: Vec<State>,
     trial_us: Vec<Thrust>,
-    /// The thrusts before the last step (for the stop test).
-    guess_us: Vec<Thrust>,
-    stop: StopTest,
     plan_xs: Vec<State>,
     plan_us: Vec<Thrust>,
     has_plan: bool,
@@ -130,8 +126,6 @@ impl Nmpc {
             defects: vec![State::zeros(); n],
             trial_xs: vec![State::zeros(); n + 1],
             trial_us: vec![Thrust::zeros(); n],
-            guess_us: vec![Thrust::zeros(); n],
-            stop: StopTest::new(n),
             plan_xs: vec![State::zeros(); n + 1],
             plan_us: vec![Thrust::zeros(); n],
             has_plan: false,
@@ -316,7 +310,6 @@ impl Nmpc {
         };
         let mut info = SolveInfo::default();
         let mut converged = false;
-        self.stop.reset();
         for _ in 0..max_iter {
             self.linearize();
             self.data.fill(
@@ -354,15 +347,13 @@ impl Nmpc {
             let cost_before = self.cost(&self.xs, &self.us, u_prev);
             info.terminal_slack = self.step.st.max(0.0);
             info.box_slack = self.step.max_box_slack();
-            self.guess_us.copy_from_slice(&self.us);
             if self.settings.line_search {
                 self.line_search(x0, u_prev, cost_before);
             } else {
                 self.apply_step(1.0);
             }
             let cost_after = self.cost(&self.xs, &self.us, u_prev);
-            let change = (cost_after - cost_before).abs() / cost_before.max(1.0);
-            let measure = defect.max(self.stop.measure(change, &self.guess_us, &self.us, u_max));
+            let measure = defect.max((cost_after - cost_before).abs() / cost_before.max(1.0));
             info.kkt = measure;
             if measure <= self.settings.kkt_tol {
                 converged = true;
@@ -477,70 +468,6 @@ impl Nmpc {
         let v = st.terminal_value(&e);
         let s_term = (v.sqrt() - st.terminal_eps2.sqrt()).max(0.0);
         j + v + st.terminal_slack_linear * s_term + st.terminal_slack_quadratic * s_term * s_term
-    }
-}
-
-/// The SQP's stop measure (besides the defects), from the steps taken so far.
-///
-/// The plain test is the relative cost change of the step just taken: a step that
-/// changes nothing shows the previous iterate converged. Once two steps show the
-/// iteration contracting, the changes the remaining steps would make are
-/// estimated from the contraction rates instead, `theta / (1 - theta)` times the
-/// last change (the geometric tail; the stopping test of Newton iterations in
-/// Hairer & Wanner, "Solving ODEs II", IV.8): of the cost, and of the thrust of
-/// every stage (relative to Umax; the cost alone is nearly flat along Theta's
-/// null space, R = 1e-4, and stages contract at different rates). Near the
-/// solution Gauss-Newton contracts the cost by 1e-5 per step here, so this often
-/// stops one step before the plain test at the same accuracy; the smaller of the
-/// two measures is used, so it never runs longer.
-struct StopTest {
-    /// Cost change of the previous step (None before the first).
-    last_change: Option<f64>,
-    /// Largest thrust change of each stage in the previous step, relative to Umax.
-    last_thrust: Vec<f64>,
-}
-
-/// The geometric tail of changes `now` after `before`: infinite unless contracting.
-fn tail(now: f64, before: f64) -> f64 {
-    if now == 0.0 {
-        return 0.0;
-    }
-    let theta = now / before;
-    if theta < 1.0 {
-        theta / (1.0 - theta) * now
-    } else {
-        f64::INFINITY
-    }
-}
-
-impl StopTest {
-    fn new(n: usize) -> Self {
-        Self {
-            last_change: None,
-            last_thrust: vec![0.0; n],
-        }
-    }
-
-    fn reset(&mut self) {
-        self.last_change = None;
-    }
-
-    /// The measure after a step with relative cost change `change` that moved the
-    /// thrusts from `before` to `after` (Umax `u_max`).
-    fn measure(&mut self, change: f64, before: &[Thrust], after: &[Thrust], u_max: f64) -> f64 {
-        let mut estimate = match self.last_change {
-            Some(c) => tail(change, c),
-            None => f64::INFINITY,
-        };
-        for (k, (b, a)) in before.iter().zip(after).enumerate() {
-            let now = (a - b).amax() / u_max;
-            if self.last_change.is_some() {
-                estimate = estimate.max(tail(now, self.last_thrust[k]));
-            }
-            self.last_thrust[k] = now;
-        }
-        self.last_change = Some(change);
-        change.min(estimate)
     }
 }
 
