@@ -485,16 +485,16 @@ def crosstool_section(rep: Report) -> None:
           "numbers from the last full <code>make test</code>, see README):")
     rep.body.append(table(["check", "result"], [
         ["<code>etqmpc.fmu</code> + <code>uuv_plant.fmu</code> in fmpy, Gauss-Seidel, Case I",
-         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (726 solves)"],
+         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (721 solves)"],
         ["the same FMUs in libcosim (Jacobi order)",
-         "docks (1665 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
+         "docks (1667 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
         ["<code>fmpy validate</code> on both FMUs", "No problems found"],
         ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> vs <code>uuv_plant.fmu</code> + "
-         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.56 cm; docked, capture 13.25 s"],
+         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.56 cm; docked, capture 13.44 s"],
         ["MuJoCo <code>matched</code> vs Rust RK4, open loop, re-synchronised every 1 s",
          "0.24 cm / 0.55 deg at timestep 0.01 s, 0.05 cm / 0.12 deg at 0.002 s"],
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
-         "both dock: Case I captured at 15.37 s (0.8 cm), Case II at 13.35 s (0.4 cm); roll at most "
+         "both dock: Case I captured at 15.63 s (0.6 cm), Case II at 13.60 s (0.8 cm); roll at most "
          "3.3 deg, pitch 7.6 deg (passive: BG 20 cm and tail fins)"],
     ], "text"))
     d = rep.results / "mujoco_case2"
