@@ -28,6 +28,8 @@ pub const W: usize = 6;
 pub const R: usize = 7;
 /// Channel names in state order, as used in files and reports.
 pub const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
+/// SI units of the state channels, in [`STATE_NAMES`] order (FMI unit names).
+pub const STATE_UNITS: [&str; 8] = ["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"];
 
 /// Hydrodynamic and rigid-body parameters (Appendix D). Added-mass derivatives
 /// carry their sign (negative); damping coefficients are positive magnitudes.

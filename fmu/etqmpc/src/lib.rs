@@ -42,10 +42,25 @@ use std::f64::consts::PI;
 mod params;
 use params::{fmu_name, Params};
 
-pub(crate) const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
-const STATE_UNITS: [&str; 8] = ["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"];
-pub(crate) const HOV_NAMES: [&str; 6] = ["x", "y", "z", "psi", "u", "v"];
-const HOV_UNITS: [&str; 6] = ["m", "m", "m", "rad", "m/s", "m/s"];
+pub(crate) use controller::model::STATE_NAMES;
+use controller::model::STATE_UNITS;
+/// The dock inputs are the first six state channels' quantities for the HOV.
+pub(crate) const HOV_NAMES: [&str; 6] = [
+    STATE_NAMES[0],
+    STATE_NAMES[1],
+    STATE_NAMES[2],
+    STATE_NAMES[3],
+    STATE_NAMES[4],
+    STATE_NAMES[5],
+];
+const HOV_UNITS: [&str; 6] = [
+    STATE_UNITS[0],
+    STATE_UNITS[1],
+    STATE_UNITS[2],
+    STATE_UNITS[3],
+    STATE_UNITS[4],
+    STATE_UNITS[5],
+];
 const HOV_MEANING: [&str; 6] = [
     "north position of the dock origin O (NED)",
     "east position of O (NED)",

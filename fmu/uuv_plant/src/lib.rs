@@ -19,8 +19,7 @@ use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
-const STATE_UNITS: [&str; 8] = ["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"];
+use controller::model::{STATE_NAMES, STATE_UNITS};
 const STATE_MEANING: [&str; 8] = [
     "north position (NED)",
     "east position (NED)",
