@@ -18,11 +18,12 @@ def speeds():
 @pytest.mark.parametrize("force", CALIBRATION_FORCES)
 def test_steady_speed_within_15_percent(speeds, axis, force):
     # The brief's tolerance: the fluid plant differs from the controller's model on
-    # purpose, but not by more than 15 % in steady speed. The worst cells sit near
-    # 11-12 % (a quadratic-only drag cannot follow SPEC's linear term at 100 N), so a
-    # hull made wider than tall (e.g. 0.8 x 0.3 x 0.25 m: 28 % off in sway), fluid
-    # forces off (density 0: speeds grow without bound) or a drag change of ~5 % in
-    # heave fails.
+    # purpose, but not by more than 15 % in steady speed. The worst cells sit at
+    # 14-14.7 % (a quadratic-only drag cannot follow SPEC's linear term at 100 N, and
+    # the tail fins' heave drag pulls the fit; README), so a hull made wider than tall
+    # (e.g. 0.8 x 0.3 x 0.25 m: 28 % off in sway), fluid forces off (density 0: speeds
+    # grow without bound), a fin drag left out of the fit (heave 23 % slow at 100 N)
+    # or a heave drag change of 1 % fails.
     ref = spec_speed(axis, force)
     assert speeds[(axis, force)] == pytest.approx(ref, rel=0.15)
 
