@@ -22,7 +22,7 @@ def test_steady_speed_within_15_percent(speeds, axis, force):
     # 14-14.7 % (a quadratic-only drag cannot follow SPEC's linear term at 100 N, and
     # the tail fins' heave drag pulls the fit; README), so a hull made wider than tall
     # (e.g. 0.8 x 0.3 x 0.25 m: 28 % off in sway), fluid forces off (density 0: speeds
-    # grow without bound), a fin drag left out of the fit (heave 23 % slow at 100 N)
+    # grow without bound), the fins' drag left out of the fit (heave ~17 % slow)
     # or a heave drag change of 1 % fails.
     ref = spec_speed(axis, force)
     assert speeds[(axis, force)] == pytest.approx(ref, rel=0.15)
