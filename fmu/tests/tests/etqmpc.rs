@@ -316,6 +316,20 @@ unsafe fn serialize(c: &Instance, s: fmi2FMUstate) -> Vec<c_char> {
     blob
 }
 
+/// Deserialize `blob` into `t`, set it as `t`'s state and free the copy.
+fn restore(t: &Instance, blob: &[c_char]) {
+    let a = t.api();
+    let mut st: fmi2FMUstate = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (a.deserialize_fmu_state)(t.c, blob.as_ptr(), blob.len(), &mut st),
+            Status::Ok
+        );
+        assert_eq!((a.set_fmu_state)(t.c, st), Status::Ok, "{:?}", t.take_log());
+        assert_eq!((a.free_fmu_state)(t.c, &mut st), Status::Ok);
+    }
+}
+
 #[test]
 fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
     let s = Scenario::case(2).unwrap();
@@ -347,20 +361,7 @@ fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
         Instance::new(Fmu::controller(), "state-fresh"),
     ];
     for t in &targets {
-        let mut st2: fmi2FMUstate = std::ptr::null_mut();
-        unsafe {
-            assert_eq!(
-                (a.deserialize_fmu_state)(t.c, blob.as_ptr(), blob.len(), &mut st2),
-                Status::Ok
-            );
-            assert_eq!(
-                (a.set_fmu_state)(t.c, st2),
-                Status::Ok,
-                "{:?}",
-                t.take_log()
-            );
-            assert_eq!((a.free_fmu_state)(t.c, &mut st2), Status::Ok);
-        }
+        restore(t, &blob);
         assert_eq!(resume(t), first, "deserialized into {:?}", t.c);
     }
     // A truncated blob is refused.
@@ -509,21 +510,8 @@ fn fmu_state_with_a_link_reproduces_bit_for_bit() {
     let first = lp.run(&c, 150);
     let blob = unsafe { serialize(&c, fs) };
     let fresh = Instance::new(Fmu::controller(), "link-state-fresh");
-    let mut fs2: fmi2FMUstate = std::ptr::null_mut();
-    unsafe {
-        assert_eq!(
-            (a.deserialize_fmu_state)(fresh.c, blob.as_ptr(), blob.len(), &mut fs2),
-            Status::Ok
-        );
-        assert_eq!(
-            (a.set_fmu_state)(fresh.c, fs2),
-            Status::Ok,
-            "{:?}",
-            fresh.take_log()
-        );
-        assert_eq!((a.free_fmu_state)(fresh.c, &mut fs2), Status::Ok);
-        assert_eq!((a.free_fmu_state)(c.c, &mut fs), Status::Ok);
-    }
+    restore(&fresh, &blob);
+    unsafe { assert_eq!((a.free_fmu_state)(c.c, &mut fs), Status::Ok) };
     let mut lp2 = Loop::new(2);
     lp2.x = x;
     lp2.k = k;
