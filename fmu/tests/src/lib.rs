@@ -192,6 +192,34 @@ impl Fmu {
             .get(name)
             .unwrap_or_else(|| panic!("no variable `{name}`"))
     }
+
+    /// The archive holds exactly the binary, the documentation and the model
+    /// description, and the model description is `id`'s.
+    pub fn assert_layout(&self, id: &str) {
+        let mut e = self.entries.clone();
+        e.sort();
+        assert_eq!(
+            e,
+            [
+                format!("binaries/linux64/{id}.so"),
+                "documentation/index.html".to_string(),
+                "modelDescription.xml".to_string()
+            ]
+        );
+        let identifier = format!(r#"modelIdentifier="{id}""#);
+        assert!(self.model_description.contains(&identifier));
+    }
+
+    /// Every one of `names` has a `<code>` entry in documentation/index.html.
+    pub fn assert_documented<'a>(&self, names: impl IntoIterator<Item = &'a str>) {
+        let doc = std::fs::read_to_string(self.dir.join("documentation/index.html")).unwrap();
+        for n in names {
+            assert!(
+                doc.contains(&format!("<code>{n}</code>")),
+                "{n} not documented"
+            );
+        }
+    }
 }
 
 /// One message the FMU sent to our logger.

@@ -157,22 +157,18 @@ impl Loop {
 #[test]
 fn archive_layout_and_model_description() {
     let fmu = Fmu::controller();
-    let mut e = fmu.entries.clone();
-    e.sort();
-    assert_eq!(
-        e,
-        [
-            "binaries/linux64/etqmpc.so",
-            "documentation/index.html",
-            "modelDescription.xml"
-        ]
-    );
+    fmu.assert_layout("etqmpc");
     let md = &fmu.model_description;
-    assert!(md.contains(r#"modelIdentifier="etqmpc""#));
     assert!(md.contains(r#"canSerializeFMUstate="true""#));
-    let doc = std::fs::read_to_string(fmu.dir.join("documentation/index.html")).unwrap();
-    for n in UUV.iter().chain(&HOV).chain(&REALS_OUT).chain(&COUNTERS) {
-        assert!(doc.contains(&format!("<code>{n}</code>")), "{n}");
+    let names = || {
+        UUV.iter()
+            .chain(&HOV)
+            .chain(&REALS_OUT)
+            .chain(&COUNTERS)
+            .copied()
+    };
+    fmu.assert_documented(names());
+    for n in names() {
         fmu.vr(n);
     }
     for n in ["controller", "Ts", "N", "sigma", "Td", "thrustMax"] {

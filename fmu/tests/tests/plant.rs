@@ -67,28 +67,12 @@ fn bits(v: &[f64]) -> Vec<u64> {
 #[test]
 fn archive_layout_and_model_description() {
     let fmu = Fmu::plant();
-    let mut e = fmu.entries.clone();
-    e.sort();
-    assert_eq!(
-        e,
-        [
-            "binaries/linux64/uuv_plant.so",
-            "documentation/index.html",
-            "modelDescription.xml"
-        ]
-    );
+    fmu.assert_layout("uuv_plant");
     let md = &fmu.model_description;
-    assert!(md.contains(r#"modelIdentifier="uuv_plant""#));
     assert!(md.contains(r#"canGetAndSetFMUstate="true""#));
     assert!(md.starts_with("<?xml"));
     assert_eq!(fmu.guid.len(), 38);
-    let doc = std::fs::read_to_string(fmu.dir.join("documentation/index.html")).unwrap();
-    for n in INPUTS.iter().chain(&STATE).chain(&INIT) {
-        assert!(
-            doc.contains(&format!("<code>{n}</code>")),
-            "{n} not documented"
-        );
-    }
+    fmu.assert_documented(INPUTS.iter().chain(&STATE).chain(&INIT).copied());
     unsafe {
         let v = std::ffi::CStr::from_ptr((fmu.api.get_version)());
         assert_eq!(v.to_str().unwrap(), "2.0");
