@@ -216,22 +216,13 @@ impl LinkSettings {
                 ConfigError::new(e.field, format!("{} (or 0 for unlimited)", e.message))
             })?;
         }
-        if self.header_bits > 1024 {
-            return Err(ConfigError::new(
-                "header_bits",
-                format!("must be an integer in [0, 1024], got {}", self.header_bits),
-            ));
-        }
-        if self.keyframe_interval > 1_000_000 {
-            return Err(ConfigError::new(
-                "keyframe_interval",
-                format!(
-                    "must be an integer in [0, 1000000], got {}",
-                    self.keyframe_interval
-                ),
-            ));
-        }
-        Ok(())
+        error::int_in_range("header_bits", self.header_bits as usize, 0, 1024)?;
+        error::int_in_range(
+            "keyframe_interval",
+            self.keyframe_interval as usize,
+            0,
+            1_000_000,
+        )
     }
 
     /// No loss, no latency, unlimited bandwidth.
@@ -283,20 +274,8 @@ pub struct Delivered {
     pub t_sample: f64,
 }
 
-/// Roll `x`, sampled at tick `k_sample`, forward to tick `k_now` on the nominal
-/// model under `thrusts[k]`, the thrust applied over tick k (latency compensation).
-pub fn predict_forward(
-    model: &Uuv,
-    x: &State,
-    thrusts: &[Thrust],
-    k_sample: usize,
-    k_now: usize,
-    dt: f64,
-) -> State {
-    roll_forward(model, x, &thrusts[k_sample.min(k_now)..k_now], dt)
-}
-
-/// Roll `x` forward on the nominal model, one tick of `dt` per thrust.
+/// Roll `x` forward on the nominal model, one tick of `dt` per thrust (latency
+/// compensation: the thrusts applied since `x` was sampled).
 pub fn roll_forward<'a>(
     model: &Uuv,
     x: &State,
@@ -327,7 +306,6 @@ pub struct Link {
     bits: [u32; CHANNELS],
     rng: Rng,
     bad_state: bool,
-    sequence: u64,
     busy_until: f64,
     pending: Option<Message>,
     in_flight: VecDeque<(f64, Message)>,
@@ -355,7 +333,6 @@ impl Link {
             quantizer,
             bits,
             bad_state: false,
-            sequence: 0,
             busy_until: f64::NEG_INFINITY,
             pending: None,
             in_flight: VecDeque::new(),
@@ -457,7 +434,6 @@ impl Link {
             0.0
         };
         self.busy_until = start + duration;
-        self.sequence += 1;
         self.stats.messages_sent += 1;
         self.stats.bits_sent += bits;
         self.stats.channel_updates += msg.mask.count_ones() as u64;

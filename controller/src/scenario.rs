@@ -153,26 +153,13 @@ impl Scenario {
             log.push(tick_record(t, x, &out));
             x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
         }
-        let t_end = steps as f64 * dt;
         let feedback = if settings.feedback.quantize {
             format!("quantized {}", settings.feedback.frame.as_str())
         } else {
             "exact".to_string()
         };
-        let metrics = Metrics::compute(
-            &log,
-            &RunFacts {
-                feedback,
-                stats: ctrl.stats(),
-                transmissions: ctrl.transmissions(),
-                transmitted_bits: ctrl.transmitted_bits(),
-                dt,
-                u_max: plant.thrusters().u_max(),
-                min_interval: settings.trigger.gamma * settings.nmpc.horizon as f64 * dt,
-                x_end: x,
-                x_d_end: ctrl.plan().reference(t_end),
-            },
-        );
+        let sent = (ctrl.transmissions(), ctrl.transmitted_bits());
+        let metrics = self.metrics(&log, &ctrl, &plant, x, feedback, sent);
         Ok(Run {
             kind,
             exact,
@@ -200,42 +187,29 @@ impl Scenario {
             LinkedSensor::new(self.link.clone(), &sensor, dt).map_err(|e| e.within("link"))?;
         let x0 = State::from(self.uuv0);
         let mut ctrl = DockingController::new(kind, &settings, &x0, &self.dock)?;
+        // The plant is the nominal model here, so it also serves the latency
+        // compensation (which only the controller side would know).
         let plant: Uuv = settings.uuv()?;
         let steps = self.steps();
-        // The controller's own model, for latency compensation.
-        let nominal = settings.uuv()?;
         let mut log = Vec::with_capacity(steps);
         let mut x = x0;
         for k in 0..steps {
             let t = k as f64 * dt;
             let dock = self.dock_state(t);
-            let x_meas = link.sample(k as u64, &x, &dock, &ctrl.plan().reference(t), &nominal);
+            let x_meas = link.sample(&x, &dock, &ctrl.plan().reference(t), &plant);
             let out = ctrl.step(t, &x_meas, &dock);
             link.record(&out.thrust);
             log.push(tick_record(t, x, &out));
             x = plant.rk4(&x, &out.thrust, &self.disturbance(&x), dt);
         }
-        let t_end = steps as f64 * dt;
         let feedback = if sensor.quantize {
             format!("quantized {} via link", sensor.frame.as_str())
         } else {
             "exact via link".to_string()
         };
         let stats = *link.stats();
-        let metrics = Metrics::compute(
-            &log,
-            &RunFacts {
-                feedback,
-                stats: ctrl.stats(),
-                transmissions: stats.channel_updates,
-                transmitted_bits: stats.bits_sent,
-                dt,
-                u_max: plant.thrusters().u_max(),
-                min_interval: settings.trigger.gamma * settings.nmpc.horizon as f64 * dt,
-                x_end: x,
-                x_d_end: ctrl.plan().reference(t_end),
-            },
-        );
+        let sent = (stats.channel_updates, stats.bits_sent);
+        let metrics = self.metrics(&log, &ctrl, &plant, x, feedback, sent);
         Ok(Run {
             kind,
             exact,
@@ -243,6 +217,35 @@ impl Scenario {
             metrics,
             link: Some(stats),
         })
+    }
+
+    /// The metrics of a finished run (both runners): `sent` is (channel updates,
+    /// bits) transmitted, the controller's or the link's.
+    fn metrics(
+        &self,
+        log: &[TickRecord],
+        ctrl: &DockingController,
+        plant: &Uuv,
+        x_end: State,
+        feedback: String,
+        sent: (u64, u64),
+    ) -> Metrics {
+        let dt = self.dt();
+        let c = &self.controller;
+        Metrics::compute(
+            log,
+            &RunFacts {
+                feedback,
+                stats: ctrl.stats(),
+                transmissions: sent.0,
+                transmitted_bits: sent.1,
+                dt,
+                u_max: plant.thrusters().u_max(),
+                min_interval: c.trigger.gamma * c.nmpc.horizon as f64 * dt,
+                x_end,
+                x_d_end: ctrl.plan().reference(self.steps() as f64 * dt),
+            },
+        )
     }
 }
 

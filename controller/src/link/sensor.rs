@@ -3,7 +3,7 @@
 //!
 //! The true state is sampled into the link at tick k; the newest state it
 //! delivers is rolled forward over its age on the nominal model under the thrusts
-//! applied since it was sampled ([`predict_forward`], with `compensate_latency`),
+//! applied since it was sampled ([`roll_forward`], with `compensate_latency`),
 //! and a tick with nothing delivered is a lost sample (a non-finite state, which
 //! the controller's measurement guard treats as lost). The thrusts are kept in a
 //! ring of fixed capacity: the oldest age a delivered state can have is the
@@ -67,28 +67,18 @@ impl LinkedSensor {
         self.link.reserve(self.capacity);
     }
 
-    pub fn link(&self) -> &Link {
-        &self.link
-    }
-
     pub fn stats(&self) -> &LinkStats {
         self.link.stats()
     }
 
-    /// Tick `k` (time `k dt`): sample the true state `x` (with the dock state and
-    /// reference of that instant) and return what the controller gets: the newest
-    /// delivered state, rolled forward on `nominal` when compensating, or a
-    /// non-finite state if nothing arrived. A non-finite `x` is not sent. Call [`Self::record`] with the tick's
-    /// thrust before the next tick.
-    pub fn sample(
-        &mut self,
-        k: u64,
-        x: &State,
-        dock: &DockState,
-        x_d: &State,
-        nominal: &Uuv,
-    ) -> State {
-        let t = k as f64 * self.dt;
+    /// The next tick (number [`Self::record`] has been called so far, time
+    /// `ticks dt`): sample the true state `x` (with the dock state and reference of
+    /// that instant) and return what the controller gets: the newest delivered
+    /// state, rolled forward on `nominal` when compensating, or a non-finite state
+    /// if nothing arrived. A non-finite `x` is not sent. Call [`Self::record`] with
+    /// the tick's thrust before the next tick.
+    pub fn sample(&mut self, x: &State, dock: &DockState, x_d: &State, nominal: &Uuv) -> State {
+        let t = self.ticks as f64 * self.dt;
         // A sensor with a non-finite reading has nothing to send this tick.
         if x.iter().all(|v| v.is_finite()) {
             self.link.send(t, x, dock, x_d);
@@ -97,7 +87,7 @@ impl LinkedSensor {
             None => State::from_element(f64::NAN),
             Some(d) if self.link.settings().compensate_latency => {
                 let k_sample = (d.t_sample / self.dt).round() as u64;
-                self.roll_forward(&d.x, k_sample, k.min(self.ticks), nominal)
+                self.roll_forward(&d.x, k_sample, nominal)
             }
             Some(d) => d.x,
         }
@@ -112,22 +102,20 @@ impl LinkedSensor {
         self.ticks += 1;
     }
 
-    /// `x`, sampled at tick `k_sample`, rolled forward to tick `k_now` (what
-    /// [`super::predict_forward`] does over a full thrust log). A sample older than
-    /// the ring starts from the oldest thrust kept (cannot happen with the
-    /// capacity chosen in `new`).
-    fn roll_forward(&self, x: &State, k_sample: u64, k_now: u64, nominal: &Uuv) -> State {
+    /// `x`, sampled at tick `k_sample`, rolled forward to the current tick. A sample
+    /// older than the ring starts from the oldest thrust kept (cannot happen with
+    /// the capacity chosen in `new`).
+    fn roll_forward(&self, x: &State, k_sample: u64, nominal: &Uuv) -> State {
         let first = self.ticks - self.history.len() as u64;
-        let from = (k_sample.clamp(first, k_now) - first) as usize;
-        let to = (k_now - first) as usize;
-        roll_forward(nominal, x, self.history.range(from..to), self.dt)
+        let from = (k_sample.clamp(first, self.ticks) - first) as usize;
+        roll_forward(nominal, x, self.history.range(from..), self.dt)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::{predict_forward, LossModel};
+    use crate::link::{roll_forward, LossModel};
     use crate::thrusters::Wrench;
 
     fn settings(latency: f64, bandwidth: f64) -> LinkSettings {
@@ -142,7 +130,7 @@ mod tests {
 
     #[test]
     fn ring_rolls_forward_like_the_full_log() {
-        // Against predict_forward over the whole thrust log, bit for bit: the ring
+        // Against a roll-forward over the whole thrust log, bit for bit: the ring
         // holds every thrust a delivered sample can need (latency 0.5 s and a
         // 2000 bit/s channel that merges and queues).
         let nominal = Uuv::default();
@@ -155,13 +143,13 @@ mod tests {
         for k in 0..3000u64 {
             let t = k as f64 * dt;
             let u = Thrust::from_fn(|i, _| 100.0 * ((k as f64 * 0.01 + i as f64).sin()));
-            let got = sensor.sample(k, &x, &DockState::default(), &State::zeros(), &nominal);
+            let got = sensor.sample(&x, &DockState::default(), &State::zeros(), &nominal);
             link.send(t, &x, &DockState::default(), &State::zeros());
             let want = match link.receive(t) {
                 None => State::from_element(f64::NAN),
                 Some(d) => {
                     let ks = (d.t_sample / dt).round() as usize;
-                    predict_forward(&nominal, &d.x, &log, ks, k as usize, dt)
+                    roll_forward(&nominal, &d.x, &log[ks.min(k as usize)..], dt)
                 }
             };
             assert!(
@@ -184,7 +172,7 @@ mod tests {
         let drive = |s: &mut LinkedSensor, ks: std::ops::Range<u64>| -> Vec<State> {
             ks.map(|k| {
                 let x = State::from_element(0.01 * k as f64);
-                let y = s.sample(k, &x, &DockState::default(), &State::zeros(), &nominal);
+                let y = s.sample(&x, &DockState::default(), &State::zeros(), &nominal);
                 s.record(&Thrust::from_element(10.0));
                 y
             })

@@ -34,7 +34,7 @@ use controller::docking::{ControllerSnapshot, DockingController};
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
-use controller::{DockMotion, Error, State, Thrust, Thrusters, Uuv};
+use controller::{DockMotion, Error, State, Thrust, Uuv};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -107,9 +107,11 @@ struct Run {
     params: Params,
     start: Start,
     ctrl: DockingController,
-    thrusters: Thrusters,
-    /// The acoustic link and the nominal model its latency compensation uses.
-    link: Option<(LinkedSensor, Uuv)>,
+    /// The nominal model: its thrusters turn commands into `tau.*`, and the link's
+    /// latency compensation rolls states forward on it.
+    model: Uuv,
+    /// The acoustic link, if the `link.*` parameters ask for one.
+    link: Option<LinkedSensor>,
 }
 
 impl Run {
@@ -122,7 +124,7 @@ impl Run {
                 let sensor = LinkedSensor::new(l, &settings.feedback, settings.nmpc.dt)
                     .map_err(|e| format!("parameter `link.{}`: {}", e.field, e.message))?;
                 settings.feedback.quantize = false;
-                Some((sensor, settings.uuv().map_err(|e| e.to_string())?))
+                Some(sensor)
             }
         };
         let mut uuv0 = State::from(start.uuv);
@@ -145,16 +147,11 @@ impl Run {
         // The per-solve history grows by one entry per solve (several MB over an
         // hour); the FMU reports only counters, so it keeps memory flat instead.
         ctrl.set_history(false);
-        let thrusters = settings
-            .uuv()
-            .map_err(|e| e.to_string())?
-            .thrusters()
-            .clone();
         Ok(Self {
             params: params.clone(),
             start: start.clone(),
             ctrl,
-            thrusters,
+            model: settings.uuv().map_err(|e| e.to_string())?,
             link,
         })
     }
@@ -196,13 +193,15 @@ impl Controller {
         let st = c.stats();
         self.data.solves = count(st.solves);
         self.data.solver_failures = count(st.solver_failures);
-        self.data.transmissions = count(c.transmissions());
         self.data.rejected_samples = count(c.feedback().lost_samples());
-        if let Some((link, _)) = &run.link {
-            let ls = link.stats();
-            self.data.transmissions = count(ls.channel_updates);
-            self.data.link_messages_lost = count(ls.messages_lost);
-            self.data.link_bits_sent = count(ls.bits_sent);
+        match &run.link {
+            None => self.data.transmissions = count(c.transmissions()),
+            Some(link) => {
+                let ls = link.stats();
+                self.data.transmissions = count(ls.channel_updates);
+                self.data.link_messages_lost = count(ls.messages_lost);
+                self.data.link_bits_sent = count(ls.bits_sent);
+            }
         }
     }
 
@@ -517,13 +516,12 @@ impl Model for Controller {
         let mut sum = Thrust::zeros();
         let mut triggered = false;
         for j in 0..k {
-            let tick = self.data.ticks;
-            let t_tick = tick as f64 * ts;
+            let t_tick = self.data.ticks as f64 * ts;
             let out = match &mut run.link {
                 None => run.ctrl.step(t_tick, &x, &dock),
-                Some((link, nominal)) => {
+                Some(link) => {
                     let x_d = run.ctrl.plan().reference(t_tick);
-                    let x_meas = link.sample(tick, &x, &dock, &x_d, nominal);
+                    let x_meas = link.sample(&x, &dock, &x_d, &run.model);
                     let out = run.ctrl.step(t_tick, &x_meas, &dock);
                     link.record(&out.thrust);
                     out
@@ -539,13 +537,13 @@ impl Model for Controller {
             triggered |= out.triggered();
             self.data.local_mode = out.local_mode;
         }
-        let umax = run.thrusters.u_max();
+        let umax = run.model.thrusters().u_max();
         let thrust = if k == 1 {
             sum
         } else {
             (sum / k as f64).map(|v| v.clamp(-umax, umax))
         };
-        let tau = run.thrusters.wrench(&thrust);
+        let tau = run.model.thrusters().wrench(&thrust);
         self.data.thrust.copy_from_slice(thrust.as_slice());
         self.data.tau.copy_from_slice(tau.as_slice());
         self.data.triggered = triggered;
@@ -557,10 +555,7 @@ impl Model for Controller {
         fmi2::blob::to_bytes(&Saved {
             data: self.data.clone(),
             controller: self.run.as_ref().map(|r| r.ctrl.snapshot()),
-            link: self
-                .run
-                .as_ref()
-                .and_then(|r| r.link.as_ref().map(|(l, _)| l.clone())),
+            link: self.run.as_ref().and_then(|r| r.link.clone()),
         })
     }
 
@@ -582,7 +577,7 @@ impl Model for Controller {
                     .restore(snap)
                     .map_err(|e| format!("cannot restore the controller: {e}"))?;
                 match (&mut run.link, saved.link) {
-                    (Some((link, _)), Some(mut l)) => {
+                    (Some(link), Some(mut l)) => {
                         l.reserve();
                         *link = l;
                     }
