@@ -66,3 +66,12 @@ def test_link_options_reach_summary_json(tmp_path):
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["link"]["burst_length"] == 5.0 and s["link"]["bandwidth_bps"] == 14000.0
     assert s["link_messages_lost"] > 0 and 0 < s["link_bits_per_second"] <= 14000.0
+
+
+def test_latency_reaches_the_fmu():
+    # 0.2 s latency and no loss: nothing arrives for the first 20 ticks (each a lost
+    # sample for the controller), then one message every tick. A master that dropped
+    # `link.latency` would report 0.
+    s = summarize(run_dock(DockRunConfig(fmu=fmu_path("etqmpc"), case=1, fidelity="matched", duration=1.0,
+                                         link=LinkConfig(latency=0.2))))
+    assert (s["rejected_samples"], s["link_messages_lost"]) == (20, 0)

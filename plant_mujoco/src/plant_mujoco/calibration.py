@@ -80,11 +80,7 @@ def yaw_drag_coefficient(
     semi_axes: tuple[float, float, float], angular: float, slender: float, density: float
 ) -> float:
     """k_r (N m s^2) of MuJoCo's angular drag for rotation about the body z axis."""
-    rx, ry, rz = semi_axes
-    i_d = (8 * math.pi / 15) * np.array(
-        [rx * max(ry, rz) ** 4, ry * max(rx, rz) ** 4, rz * max(rx, ry) ** 4]
-    )
-    return density * (angular * i_d[2] + slender * (i_d.max() - i_d[2]))
+    return float(angular_drag_coefficients(semi_axes, angular, slender, density)[2])
 
 
 def angular_drag_coefficients(

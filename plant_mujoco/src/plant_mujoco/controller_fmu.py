@@ -41,7 +41,8 @@ LINK_REALS = {"loss": "link.loss", "burst_length": "link.burstLength", "latency"
               "bandwidth": "link.bandwidth"}
 FLAGS = ("triggered", "localMode")
 CONTROLLERS = {"etqmpc": 0, "mpc": 1, "bsc": 2}
-REQUIRED = UUV_INPUTS + HOV_INPUTS + THRUST_OUTPUTS + REF_OUTPUTS + COUNTERS + FLAGS + ("controller", "thrustMax")
+REQUIRED = (UUV_INPUTS + HOV_INPUTS + THRUST_OUTPUTS + REF_OUTPUTS + COUNTERS + FLAGS + ("controller", "thrustMax")
+            + tuple(LINK_REALS.values()) + ("link.seed", "link.compensateLatency"))
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 
 
