@@ -231,3 +231,42 @@ fn a_small_reliability_table_runs_and_writes() {
     assert_eq!(runs, [1, 2, 1]);
     assert!(cells[1]["lost_fraction_mean"].as_f64().unwrap() > 0.2);
 }
+
+#[test]
+fn reliability_with_a_case_less_file_runs_case_two() {
+    // Its documented default is Case II; a file of overrides alone keeps it (it ran
+    // Case I before).
+    let dir = tmp("rel-case");
+    let cfg = dir.join("frame.toml");
+    std::fs::write(&cfg, "[controller.feedback]\nframe = \"dock_relative\"\n").unwrap();
+    let out = dir.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_etqmpc"))
+        .args([
+            "reliability",
+            "--seeds",
+            "1",
+            "--loss",
+            "0",
+            "--latency",
+            "0",
+        ])
+        .args([
+            "--burst",
+            "none",
+            "--bandwidth",
+            "none",
+            "--controllers",
+            "bsc",
+        ])
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("reliability.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["case"], 2);
+}

@@ -100,10 +100,15 @@ impl Args {
             .ok_or_else(|| "--out DIR is required".to_string())
     }
 
-    /// The scenario: built-in case, optionally overridden by a file.
+    /// The scenario: built-in case (1 unless `--case`), optionally overridden by a file.
     fn scenario(&self) -> Result<Scenario, String> {
+        self.scenario_or(1)
+    }
+
+    /// As [`Self::scenario`], with `default_case` when neither `--case` nor the file says.
+    fn scenario_or(&self, default_case: u8) -> Result<Scenario, String> {
         let case: u8 = match self.options.get("case") {
-            None => 1,
+            None => default_case,
             Some(c) => c
                 .parse()
                 .ok()
@@ -552,11 +557,7 @@ fn cmd_reliability(args: &Args) -> Result<(), String> {
         "bandwidth",
         "out",
     ])?;
-    let mut base = if args.options.contains_key("case") || args.options.contains_key("config") {
-        args.scenario()?
-    } else {
-        Scenario::case(2).map_err(|e| e.to_string())?
-    };
+    let mut base = args.scenario_or(2)?;
     let out = args.out_dir()?;
     let seeds = int_option(args, "seeds", 100, 1, 100_000)?;
     let seed0 = int_option(args, "first-seed", 1, 0, u64::MAX / 2)?;
