@@ -694,8 +694,9 @@ fn a_non_finite_sample_is_lost_with_a_warning_and_the_next_one_used() {
 
 /// Runs Case I for 600 ticks with one instance given the headings as they are
 /// and one given `uuv.psi + uuv_turns 2 pi`, `hov.psi + hov_turns 2 pi`; returns
-/// the largest thrust difference and whether every output bit agreed.
-fn shifted_headings(uuv_turns: f64, hov_turns: f64) -> (f64, bool) {
+/// the largest thrust difference, the largest wrench (`tau.*`) difference and
+/// whether every output bit agreed.
+fn shifted_headings(uuv_turns: f64, hov_turns: f64) -> (f64, f64, bool) {
     let s = Scenario::case(1).unwrap();
     let plain = controller("psi", &s);
     let mut x0 = s.uuv0;
@@ -705,7 +706,7 @@ fn shifted_headings(uuv_turns: f64, hov_turns: f64) -> (f64, bool) {
     });
     assert_eq!(st, Status::Ok);
     let mut lp = Loop::new(1);
-    let (mut du, mut same) = (0.0_f64, true);
+    let (mut du, mut dtau, mut same) = (0.0_f64, 0.0_f64, true);
     for _ in 0..600 {
         let (x, t) = (lp.x, lp.t());
         let a = lp.step(&plain);
@@ -718,11 +719,11 @@ fn shifted_headings(uuv_turns: f64, hov_turns: f64) -> (f64, bool) {
         assert_eq!(shifted.step(t, s.dt()), Status::Ok);
         let b = outputs(&shifted);
         same &= a == b;
-        for i in 0..6 {
-            du = du.max((f64::from_bits(a[i]) - f64::from_bits(b[i])).abs());
-        }
+        let diff = |i: usize| (f64::from_bits(a[i]) - f64::from_bits(b[i])).abs();
+        du = (0..6).map(diff).fold(du, f64::max);
+        dtau = (6..10).map(diff).fold(dtau, f64::max);
     }
-    (du, same)
+    (du, dtau, same)
 }
 
 #[test]
@@ -731,15 +732,20 @@ fn headings_wrapped_or_not_give_identical_commands() {
         // The UUV heading, wrapped by the FMU, gives bit-identical commands.
         assert_eq!(
             shifted_headings(turns, 0.0),
-            (0.0, true),
+            (0.0, 0.0, true),
             "uuv.psi + {turns} 2pi"
         );
         // The dock heading + 2 pi k has lost its last bits in the master's
         // addition (1 ulp of 2 pi, 9e-16 rad), which moves the planned reference by
-        // that much; the NMPC answers to its QP tolerance (thrust along Theta's
-        // null space is fixed only to ~1e-2 N), far below a newton. An unwrapped
-        // heading would change the commands by hundreds of newtons.
-        let (du, _) = shifted_headings(0.0, turns);
+        // that much; the NMPC answers to its QP tolerance (measured: at most 0.011 N
+        // in a thruster, 0.023 N in the wrench), far below a newton. An unwrapped
+        // heading would change the commands by hundreds of newtons, and the
+        // contraction-rate SQP stop that was tried moved them by 2.3 N.
+        let (du, dtau, _) = shifted_headings(0.0, turns);
         assert!(du < 0.05, "hov.psi + {turns} 2pi: thrust differs by {du} N");
+        assert!(
+            dtau < 0.05,
+            "hov.psi + {turns} 2pi: wrench differs by {dtau}"
+        );
     }
 }
