@@ -277,6 +277,105 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     assert!(percentile(&mut eu, 0.5) < 1e-5);
 }
 
+/// The QP of the next SQP iteration after taking the full step `sol` of `d`
+/// (same Jacobians, defects shrunk a hundredfold, bounds and gradients moved to
+/// the new linearisation point): what `solve_warm` is called on.
+fn next_sqp_qp(d: &QpData, sol: &QpSolution) -> QpData {
+    let mut e = d.clone();
+    e.dx0 = State::zeros();
+    for k in 0..=d.n {
+        e.q_lin[k] += d.q_diag[k].component_mul(&sol.dx[k]);
+    }
+    for k in 0..d.n {
+        e.r_lin[k] += d.r_diag[k].component_mul(&sol.du[k]);
+        e.u_ub[k] -= sol.du[k];
+        e.u_lb[k] -= sol.du[k];
+        e.c[k] *= 0.01;
+        let v = sol.dx[k + 1].fixed_rows::<4>(4).into_owned();
+        e.v_ub[k] -= v;
+        e.v_lb[k] -= v;
+    }
+    e.term_center -= sol.dx[d.n];
+    e
+}
+
+/// The warm start (the next SQP iteration's QP from the last one's multipliers)
+/// reaches the same optimum as a cold start and Clarabel, in fewer iterations.
+#[test]
+fn warm_start_solves_the_next_sqp_qp() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let (mut warm_its, mut cold_its, mut compared) = (0u64, 0u64, 0);
+    for case in 0..500 {
+        let n = 1 + rng.below(50);
+        let kind = KINDS[case % KINDS.len()];
+        let st = settings(n);
+        let d = random_qp(&mut rng, &st, &model, kind);
+        let mut rc = RiccatiQp::new(&st);
+        let mut cold = RiccatiQp::new(&st);
+        let mut cl = ClarabelQp::new(&st);
+        cl.setup(&d).unwrap();
+        let (mut s1, mut sw, mut sc, mut sk) = (
+            QpSolution::new(n),
+            QpSolution::new(n),
+            QpSolution::new(n),
+            QpSolution::new(n),
+        );
+        let first = rc.solve(&d, &mut s1);
+        if first.status != QpStatus::Solved || first.iterations == 0 {
+            // Only an interior-point solution carries multipliers to start from.
+            continue;
+        }
+        let e = next_sqp_qp(&d, &s1);
+        let ow = rc.solve_warm(&e, &mut sw);
+        let ok = cold.solve(&e, &mut sk);
+        let oc = cl.solve(&e, &mut sc);
+        if !(ok.solved() && oc.solved()) {
+            continue;
+        }
+        assert!(
+            ow.solved(),
+            "case {case} N = {n} {kind:?}: warm start {ow:?}"
+        );
+        // The same rule as the cold comparison above: no worse than Clarabel
+        // beyond the relative gap tolerance (1e-9; 1e-7 almost solved).
+        let (jw, jc) = (e.objective(&sw), e.objective(&sc));
+        let tol = if ow.status == QpStatus::Solved {
+            1e-9
+        } else {
+            1e-7
+        };
+        assert!(
+            jw - jc <= tol * jc.abs().max(1.0),
+            "case {case} N = {n} {kind:?}: warm objective {jw} vs Clarabel {jc}"
+        );
+        assert!(
+            viol(&e, &sw) < 1e-7,
+            "case {case}: violation {:.1e} {ow:?} cold {:.1e} {ok:?}",
+            viol(&e, &sw),
+            viol(&e, &sk)
+        );
+        warm_its += u64::from(ow.iterations);
+        cold_its += u64::from(ok.iterations);
+        compared += 1;
+    }
+    eprintln!("{compared} compared; interior-point iterations warm {warm_its}, cold {cold_its}");
+    assert!(
+        compared >= 200,
+        "only {compared} QPs needed the interior point"
+    );
+    // Iteration counts are deterministic: a warm start that does not start
+    // near the solution (wrong multipliers, a lost slack) fails and is retried
+    // cold, so it costs more iterations than a cold start alone (measured: 5399
+    // warm, failed attempts and retries included, against 7921 cold on the 398
+    // QPs compared; most of these end almost solved at this 1e-10 tolerance,
+    // which the warm path counts as a failure).
+    assert!(
+        warm_its * 10 < cold_its * 9,
+        "warm {warm_its} vs cold {cold_its} iterations"
+    );
+}
+
 /// Non-finite data is an error for both, never a NaN plan.
 #[test]
 fn non_finite_data_is_reported() {

@@ -180,7 +180,13 @@ impl Nmpc {
         match &mut self.qp {
             QpBackend::Clarabel(c) => c.solve(&self.data, &mut self.step),
             QpBackend::Riccati { riccati, fallback } => {
-                let outcome = riccati.solve(&self.data, &mut self.step);
+                // After the first QP of a solve the next differs by one step: its
+                // interior point starts from the last one's multipliers.
+                let outcome = if info.iterations > 0 {
+                    riccati.solve_warm(&self.data, &mut self.step)
+                } else {
+                    riccati.solve(&self.data, &mut self.step)
+                };
                 if outcome.solved() && self.step.is_finite() {
                     return outcome;
                 }

@@ -6,7 +6,6 @@ use super::{Mat6, Mat68, Mat8, Mat86, Mat9, Vec12, Vec9};
 use crate::model::{State, StateJacobian};
 use crate::nmpc::qp::Velocity;
 use crate::thrusters::Thrust;
-use nalgebra::{Cholesky, Const};
 
 /// Primal-dual point (or a direction): every variable of the QP, stage by stage.
 ///
@@ -136,12 +135,12 @@ pub struct RiccatiCache {
     pub h_stst: f64,
     pub g_st: f64,
     /// Riccati factors: cost-to-go `P_k`, `p_k` (k = 1..=N), gains and the
-    /// Cholesky factor of `R + B' P B` (k = 0..N-1).
+    /// Cholesky factor `L` of `R + B' P B` (k = 0..N-1; see `chol6`).
     pub p_mat: Vec<Mat8>,
     pub p_vec: Vec<State>,
     pub gain: Vec<Mat68>,
     pub feedforward: Vec<Thrust>,
-    pub chol: Vec<Cholesky<f64, Const<6>>>,
+    pub chol: Vec<Mat6>,
     /// Scales of the data for the relative stopping tests.
     pub norm_h: f64,
     pub norm_q: f64,
@@ -149,7 +148,6 @@ pub struct RiccatiCache {
 
 impl RiccatiCache {
     pub fn new(n: usize) -> Self {
-        let eye = Cholesky::new(Mat6::identity()).expect("the identity is positive definite");
         Self {
             n,
             b: vec![Mat86::zeros(); n],
@@ -181,7 +179,7 @@ impl RiccatiCache {
             p_vec: vec![State::zeros(); n + 1],
             gain: vec![Mat68::zeros(); n],
             feedforward: vec![Thrust::zeros(); n],
-            chol: vec![eye; n],
+            chol: vec![Mat6::identity(); n],
             norm_h: 1.0,
             norm_q: 1.0,
         }

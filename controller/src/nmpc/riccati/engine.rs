@@ -23,11 +23,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::cache::{Point, RiccatiCache};
-use super::{soc, Mat9, Vec12, Vec9};
+use super::{chol6, soc, Mat9, Vec12, Vec9};
 use crate::model::State;
 use crate::nmpc::qp::{QpData, VEL};
 use crate::thrusters::Thrust;
-use nalgebra::Cholesky;
 
 /// Which complementarity right-hand side the Newton system carries.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -233,10 +232,10 @@ impl RiccatiCache {
                 huu[(i, i)] += self.r_red[k][i];
             }
             let hux = pb.tr_mul(a);
-            let Some(chol) = Cholesky::new(huu) else {
+            let Some(chol) = chol6::factor(&huu) else {
                 return false;
             };
-            let gain = -chol.solve(&hux);
+            let gain = -chol6::solve(&chol, &hux);
             if k >= 1 {
                 let pa = p * a;
                 let mut pk = a.tr_mul(&pa) + hux.tr_mul(&gain);
@@ -345,7 +344,7 @@ impl RiccatiCache {
             let ct = -self.res.y[k];
             let pc = self.p_mat[k + 1] * ct + self.p_vec[k + 1];
             let hu = self.g_u[k] + self.b[k].tr_mul(&pc);
-            self.feedforward[k] = -self.chol[k].solve(&hu);
+            self.feedforward[k] = -chol6::solve(&self.chol[k], &hu);
             if k >= 1 {
                 self.p_vec[k] = self.g_x[k] + d.a[k].tr_mul(&pc) + self.gain[k].tr_mul(&hu);
             }
@@ -463,9 +462,53 @@ impl RiccatiCache {
         self.pt.add_assign(&self.dir, a);
     }
 
+    /// Start from the last solve's multipliers and slacks (`pt` as it ended),
+    /// for a QP that differs from the last by one SQP step: the primal deltas
+    /// start at zero, every inequality's `s` at its natural value `h - G z`, and
+    /// each pair is moved inside so that `s z >= mu` (`z` at least `mu`, then
+    /// `s` at least `mu / z`). The cone's `s` and `z` both get eigenvalues of at
+    /// least `mu`: with `s` only `mu / z0` inside (the terminal multiplier is
+    /// about `l1 = 1e4`) its NT scaling broke down often enough that the Case I
+    /// run needed 23 % more iterations (26.5 per solve against 21.3).
+    pub fn warm_point(&mut self, d: &QpData, mu: f64) {
+        let n = self.n;
+        let pt = &mut self.pt;
+        pt.x.iter_mut().for_each(|v| v.fill(0.0));
+        pt.x[0] = d.dx0;
+        pt.u.iter_mut().for_each(|v| v.fill(0.0));
+        for k in 0..n {
+            pt.su[k].fill(0.0);
+            pt.sb[k].fill(0.0);
+        }
+        pt.st0 = 0.0;
+        pt.sc.fill(0.0);
+        self.residuals(d);
+        let (pt, res) = (&mut self.pt, &self.res);
+        let pair = |s: &mut Vec12, z: &mut Vec12, r: &Vec12| {
+            for i in 0..12 {
+                z[i] = z[i].max(mu);
+                s[i] = (-r[i]).max(mu / z[i]);
+            }
+        };
+        for k in 0..n {
+            pair(&mut pt.su[k], &mut pt.zu[k], &res.su[k]);
+            pair(&mut pt.sb[k], &mut pt.zb[k], &res.sb[k]);
+        }
+        pt.zt0 = pt.zt0.max(mu);
+        pt.st0 = (-res.st0).max(mu / pt.zt0);
+        pt.sc = -res.sc;
+        for c in [&mut pt.zc, &mut pt.sc] {
+            let m = soc::min_eig(c);
+            if m < mu {
+                c[0] += mu - m;
+            }
+        }
+    }
+
     /// Make the start point interior: the slacks at their natural values
     /// (the violation of their constraint, at least 0), `s = h - G z`, and every
-    /// `s` and `z` lifted to at least 1 (the cone's: minimum eigenvalue >= 1).
+    /// `s` and `z` lifted to at least 1 (the cone's: minimum eigenvalue >= 1),
+    /// except the slacks' sign rows, whose products are balanced to 1 (below).
     pub fn start_point(&mut self, d: &QpData) {
         let n = self.n;
         let pt = &mut self.pt;
@@ -504,13 +547,22 @@ impl RiccatiCache {
         }
         // The slacks' own rows carry the penalty: their multipliers balance the
         // slack's stationarity (`z = l1 + 2 l2 s` minus the others), not 1.
+        // With `s` lifted to 1 those pairs would hold `s z ~ l1` (1e6, 1e4) while
+        // every other pair holds ~1: `mu` is then set by a handful of rows and
+        // Mehrotra's centring `sigma mu` throws every other pair far off the
+        // path (measured on Case I QPs: combined steps of 4e-4 after affine steps
+        // of 0.44, 21 iterations where 14 do). So their `s` starts at `1 / z`
+        // (product 1, as the lifted pairs), or at the slack's value where that is
+        // larger (the row is then satisfied exactly).
         for j in 0..n {
-            let zb = &mut pt.zb[j];
+            let (zb, sb) = (&mut pt.zb[j], &mut pt.sb[j]);
             for c in 0..4 {
                 let r = d.box_l1 + 2.0 * d.box_l2 * pt.sv[j][c] - zb[c] - zb[4 + c];
                 zb[8 + c] = r.max(1.0);
+                sb[8 + c] = pt.sv[j][c].max(1.0 / zb[8 + c]);
             }
         }
         pt.zt0 = (d.term_l1 + 2.0 * d.term_l2 * pt.st - pt.zc[0]).max(1.0);
+        pt.st0 = pt.st.max(1.0 / pt.zt0);
     }
 }

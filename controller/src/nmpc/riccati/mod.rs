@@ -12,12 +12,17 @@
 //!   slack `st` leaves a dense terminal cost-to-go `P_N`.
 //! - Before the interior point, the QP without its inequalities is solved by one
 //!   Riccati pass; where that meets every inequality it is the solution.
+//! - Within one SQP solve, each QP after the first starts its interior point
+//!   from the last one's multipliers and slacks (`solve_warm`; cold where that
+//!   falls short of solved). The first QP of every solve starts cold, so a solve
+//!   depends on nothing but its data (FMU state snapshots stay bit-identical).
 //! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
 //! - Failures (non-finite numbers, a factor that is not positive definite, a
 //!   stalled step, the iteration cap, a rate weight) are reported as a status;
 //!   the SQP then falls back to Clarabel.
 
 mod cache;
+mod chol6;
 mod engine;
 mod soc;
 mod solver;

@@ -11,12 +11,20 @@ use crate::nmpc::settings::NmpcSettings;
 const STEP: f64 = 0.99;
 /// Steps shorter than this mean the method has stalled.
 const MIN_STEP: f64 = 1e-10;
+/// Smallest complementarity product `s z` of a warm start (a cold start has
+/// about 1 in the solver's units). Interior-point iterations per solve of the
+/// Case I ETQMPC run, against 31.6 cold: 21.8, 20.2, 21.3, 24.2 at 1e-3, 1e-2,
+/// 0.1, 1 (the quantized run's trigger decisions move with any change, so
+/// differences under ~10 % are noise); 0.1 sits inside the flat range.
+const WARM_MU: f64 = 0.1;
 
 /// The structured QP solver; `solve` allocates nothing.
 pub struct RiccatiQp {
     cache: RiccatiCache,
     tol: f64,
     max_iter: u32,
+    /// Whether `cache.pt` holds the interior-point solution of the last solve.
+    warm_ready: bool,
 }
 
 impl RiccatiQp {
@@ -31,12 +39,41 @@ impl RiccatiQp {
             cache: RiccatiCache::new(n),
             tol,
             max_iter,
+            warm_ready: false,
         }
     }
 
     /// Solve `data`; on success the solution is in `sol`. Any other status
     /// leaves `sol` unspecified (the caller falls back to Clarabel).
     pub fn solve(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
+        self.solve_from(data, sol, false)
+    }
+
+    /// As [`RiccatiQp::solve`], for a QP that differs from the last one solved
+    /// by one SQP step: the interior point starts from the last solve's
+    /// multipliers and slacks where that one ended solved by the interior point
+    /// ([`RiccatiCache::warm_point`]), and starts cold if the warm start ends
+    /// short of solved (almost solved included: a warm start that breaks down
+    /// early can stop at a point a cold start improves on, measured 1e-6
+    /// against 1e-19 in the dynamics of one random QP).
+    pub fn solve_warm(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
+        if !self.warm_ready {
+            return self.solve_from(data, sol, false);
+        }
+        let first = self.solve_from(data, sol, true);
+        if first.status == QpStatus::Solved {
+            return first;
+        }
+        let second = self.solve_from(data, sol, false);
+        QpOutcome {
+            status: second.status,
+            iterations: first.iterations + second.iterations,
+        }
+    }
+
+    fn solve_from(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
+        let warm = warm && self.warm_ready;
+        self.warm_ready = false;
         let n = self.cache.n;
         if data.n != n
             || !data.is_valid()
@@ -47,7 +84,7 @@ impl RiccatiQp {
         if data.rate.iter().any(|v| *v != 0.0) {
             return QpOutcome::failed(QpStatus::Unsupported);
         }
-        self.load(data);
+        self.load(data, warm);
         if self.cache.solve_unconstrained(data) {
             self.write(data, sol);
             return QpOutcome {
@@ -56,18 +93,22 @@ impl RiccatiQp {
             };
         }
         let c = &mut self.cache;
-        // Start point: the Newton step from zero with identity scaling, i.e. the
-        // minimiser of f + 0.5 ||G z - h||^2 on the dynamics, shifted inside.
-        c.residuals(data);
-        c.condense_hessian(data, true);
-        if !c.factor(data) {
-            return QpOutcome::failed(QpStatus::NumericalError);
+        if warm {
+            c.warm_point(data, WARM_MU);
+        } else {
+            // Start point: the Newton step from zero with identity scaling, i.e. the
+            // minimiser of f + 0.5 ||G z - h||^2 on the dynamics, shifted inside.
+            c.residuals(data);
+            c.condense_hessian(data, true);
+            if !c.factor(data) {
+                return QpOutcome::failed(QpStatus::NumericalError);
+            }
+            c.set_rho(Rhs::Init);
+            c.condense_gradient(data);
+            c.solve_newton(data, true);
+            c.step(1.0);
+            c.start_point(data);
         }
-        c.set_rho(Rhs::Init);
-        c.condense_gradient(data);
-        c.solve_newton(data, true);
-        c.step(1.0);
-        c.start_point(data);
 
         // Whether the current point meets 1000 x the tolerance: where the
         // numbers break down (the cone's s and z both within rounding of its
@@ -82,7 +123,10 @@ impl RiccatiQp {
                     iterations: it,
                 }
             } else {
-                QpOutcome::failed(QpStatus::NumericalError)
+                QpOutcome {
+                    status: QpStatus::NumericalError,
+                    iterations: it,
+                }
             }
         };
         for it in 0..self.max_iter {
@@ -96,6 +140,7 @@ impl RiccatiQp {
             }
             let gap_rel = gap / cost.abs().max(1.0);
             if pres.max(dres).max(gap_rel) <= self.tol {
+                self.warm_ready = true;
                 self.write(data, sol);
                 return QpOutcome {
                     status: QpStatus::Solved,
@@ -110,11 +155,13 @@ impl RiccatiQp {
             if !c.factor(data) {
                 return fail(self, sol, acceptable, it);
             }
-            // Predictor, refined once against the unreduced equations.
+            // Predictor: it only sets the centring and the second-order term, so
+            // it is not refined (measured: 12 % less time on the Case I QPs at
+            // the same iteration count; the random-QP test sends 16 of 10,000
+            // QPs to the Clarabel fallback without it, 22 with it).
             c.set_rho(Rhs::Affine);
             c.condense_gradient(data);
             c.solve_newton(data, false);
-            c.refine(data);
             let a_aff = c.max_step(1.0);
             c.save_correction();
             // Corrector with Mehrotra's centring.
@@ -123,6 +170,7 @@ impl RiccatiQp {
             c.set_rho(Rhs::Combined(sigma * mu));
             c.condense_gradient(data);
             c.solve_newton(data, false);
+            // The step taken is refined once against the unreduced equations.
             c.refine(data);
             let a = (STEP * c.max_step(1.0 / STEP)).min(1.0);
             if a.is_nan() || a < MIN_STEP {
@@ -145,7 +193,7 @@ impl RiccatiQp {
 
     /// Copy the data the solver rescales (thrust in units of `u_scale`) and the
     /// data norms of the stopping test.
-    fn load(&mut self, d: &QpData) {
+    fn load(&mut self, d: &QpData, warm: bool) {
         let c = &mut self.cache;
         let s = d.u_scale;
         let mut nh = d
@@ -169,6 +217,14 @@ impl RiccatiQp {
         c.norm_h = nh.max(d.dx0.amax());
         c.norm_q = nq;
         let pt = &mut c.pt;
+        if warm {
+            // Multipliers and slacks stay for `warm_point`; the unconstrained
+            // try starts from zero deltas either way.
+            pt.x.iter_mut().for_each(|v| v.fill(0.0));
+            pt.x[0] = d.dx0;
+            pt.u.iter_mut().for_each(|v| v.fill(0.0));
+            return;
+        }
         pt.x.iter_mut().for_each(|v| v.fill(0.0));
         pt.x[0] = d.dx0;
         pt.u.iter_mut().for_each(|v| v.fill(0.0));

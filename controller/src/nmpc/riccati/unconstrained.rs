@@ -38,6 +38,8 @@ impl RiccatiCache {
         pt.x[1..].copy_from_slice(&dir.x[1..]);
         pt.u.copy_from_slice(&dir.u);
         pt.y.copy_from_slice(&dir.y);
+        pt.sv.iter_mut().for_each(|v| v.fill(0.0));
+        pt.st = 0.0;
         true
     }
 
