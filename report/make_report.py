@@ -485,9 +485,9 @@ def crosstool_section(rep: Report) -> None:
           "numbers from the last full <code>make test</code>, see README):")
     rep.body.append(table(["check", "result"], [
         ["<code>etqmpc.fmu</code> + <code>uuv_plant.fmu</code> in fmpy, Gauss-Seidel, Case I",
-         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (721 solves)"],
+         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (743 solves)"],
         ["the same FMUs in libcosim (Jacobi order)",
-         "docks (1667 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
+         "docks (1669 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
         ["<code>fmpy validate</code> on both FMUs", "No problems found"],
         ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> vs <code>uuv_plant.fmu</code> + "
          "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.56 cm; docked, capture 13.44 s"],
