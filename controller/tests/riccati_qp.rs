@@ -3,7 +3,7 @@
 //! random active bounds, degenerate cases and active slacks, plus the error path.
 
 use controller::model::{State, Uuv};
-use controller::nmpc::qp::{ClarabelQp, QpData, QpSolution, QpStatus, Velocity};
+use controller::nmpc::qp::{ClarabelQp, QpData, QpSolution, QpStatus, Velocity, VEL};
 use controller::nmpc::riccati::RiccatiQp;
 use controller::nmpc::NmpcSettings;
 use controller::{Thrust, Wrench};
@@ -144,7 +144,26 @@ fn differences(d: &QpData, a: &QpSolution, b: &QpSolution) -> [f64; 4] {
     ]
 }
 
-/// Largest violation of the hard constraints, the dynamics and the thrust box.
+/// What [`viol`] may be for a status: the primal tolerance (1e-10 relative,
+/// 1e-7 almost solved) times the rows' scale 1 + |h| (up to ~40 in these units).
+/// Measured over the 10,000 random QPs: at most 1.6e-8 solved; 3.8e-6 almost
+/// solved (5 QPs above 1e-7, all with active box slacks or saturated thrust;
+/// Clarabel at most 4.7e-11). A slack under-reported by more than the bound
+/// fails here: each 1e-7 m/s of it lowers the objective by 0.1 (l1 = 1e6), which
+/// the one-sided objective check cannot see.
+fn viol_bound(status: QpStatus) -> f64 {
+    if status == QpStatus::Solved {
+        1e-7
+    } else {
+        1e-5
+    }
+}
+
+/// Largest violation of every constraint: the dynamics, the thrust box (over
+/// u_max), and the rows the slacks soften, in their own units: the velocity box
+/// (m/s, rad/s), the terminal cone (over max(1, radius)) and the slacks' signs.
+/// The soft rows matter because the objective check is one-sided: a point that
+/// under-reports a slack has a lower objective and would pass it.
 fn viol(d: &QpData, s: &QpSolution) -> f64 {
     let mut v = (s.dx[0] - d.dx0).amax();
     for k in 0..d.n {
@@ -154,8 +173,17 @@ fn viol(d: &QpData, s: &QpSolution) -> f64 {
                 .max((s.du[k][i] - d.u_ub[k][i]) / U_MAX)
                 .max((d.u_lb[k][i] - s.du[k][i]) / U_MAX);
         }
+        for c in 0..4 {
+            let (x, sv) = (s.dx[k + 1][VEL + c], s.sv[k][c]);
+            v = v
+                .max(-sv)
+                .max(x - d.v_ub[k][c] - sv)
+                .max(d.v_lb[k][c] - sv - x);
+        }
     }
-    v
+    let e = d.term_scale.component_mul(&(d.term_center - s.dx[d.n]));
+    v.max(-s.st)
+        .max((e.norm() - d.term_radius - s.st) / d.term_radius.max(1.0))
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -216,10 +244,9 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
         if !(or.solved() && oc.solved()) {
             continue;
         }
-        // Riccati's point is feasible (dynamics, thrust box) to its primal
-        // tolerance (1e-10 relative, 1e-7 almost solved) ...
+        // Riccati's point is feasible to its primal tolerance ...
         assert!(
-            viol(&d, &sr) < 1e-7,
+            viol(&d, &sr) < viol_bound(or.status),
             "case {case}: violation {:.1e}",
             viol(&d, &sr)
         );
@@ -350,7 +377,7 @@ fn warm_start_solves_the_next_sqp_qp() {
             "case {case} N = {n} {kind:?}: warm objective {jw} vs Clarabel {jc}"
         );
         assert!(
-            viol(&e, &sw) < 1e-7,
+            viol(&e, &sw) < viol_bound(ow.status),
             "case {case}: violation {:.1e} {ow:?} cold {:.1e} {ok:?}",
             viol(&e, &sw),
             viol(&e, &sk)
