@@ -1,10 +1,16 @@
 //! The soak of issue #7: docking and station-keeping behind the moving HOV through
 //! the controller FMU and the plant FMU (Case II current): one simulated hour of
 //! 0.01 s steps (360,000; about 30 s in release; `FMU_SOAK_STEPS` overrides the
-//! count). Resident memory must stay flat after warm-up (the first 10 %) and the
-//! step time must not grow: the median over all steps and over the steps that ran
-//! an NMPC solve, last 10 % against first 10 %, within a generous factor since the
-//! machine is shared. The vehicle must stay docked.
+//! count). Resident memory must stay flat after warm-up (the first 10 %), the
+//! work per step must not grow, and the vehicle must stay docked.
+//!
+//! Step times are printed, not asserted (speed is measured in `make bench`): on
+//! this shared machine the median step flips between two levels about 1.7x apart
+//! within one run, in wall and in thread CPU time alike, and a bound of 1.5x on
+//! it failed at random. What would make steps slower over an hour is state that
+//! grows with time, which the RSS check sees, or more NMPC work, which the solve
+//! count per window shows deterministically: the last 10 % of the run may trigger
+//! no more solves than the 10 % after warm-up (both are station keeping).
 
 use controller::scenario::Scenario;
 use fmu_tests::cosim::Cosim;
@@ -37,7 +43,7 @@ fn median_in(src: &[f64], scratch: &mut Vec<f64>) -> f64 {
 }
 
 #[test]
-fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
+fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_work() {
     let steps: usize = std::env::var("FMU_SOAK_STEPS")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -72,6 +78,8 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
     let mut step_s = vec![f64::NAN; steps];
     let mut solved = vec![true; steps];
     let mut scratch = vec![f64::NAN; (steps / 10).max(1)];
+    // Solves so far at the end of each tenth of the run.
+    let mut solves_at = [0_i32; 10];
     let (mut rss_warm, mut rss_max) = (0, 0);
     let mut err_max = 0.0_f64;
     let start = Instant::now();
@@ -94,6 +102,9 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
         }
         if (k + 1) % (steps / 10).max(1) == 0 {
             let (_, c) = sim.controller.get_int(&["solves"]);
+            if let Some(slot) = solves_at.get_mut((k + 1) / (steps / 10).max(1) - 1) {
+                *slot = c[0];
+            }
             let m = median_in(&step_s[k + 1 - (steps / 10).max(1)..=k], &mut scratch);
             eprintln!(
                 "soak: t = {:6.0} s: RSS {:.3} MiB, median step {:.1} us, {} solves, \
@@ -117,11 +128,13 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
     let solve_first = median(&mut solve_times(0..n));
     let solve_last = median(&mut solve_times(steps - n..steps));
     let (_, counts) = sim.controller.get_int(&["solves", "solverFailures"]);
+    let after_warm_up = solves_at[1] - solves_at[0];
+    let at_end = solves_at[9] - solves_at[8];
     eprintln!(
         "soak: {steps} steps ({:.0} s simulated) in {:.1} s; RSS {:.2} MiB at warm-up, \
          {:.2} MiB at the end, {:.2} MiB at most after warm-up; median step {:.1} us \
-         (first 10 %) / {:.1} us (last 10 %), of a step with a solve {:.1} / {:.1} us; {} solves, {} failures; position error \
-         after warm-up <= {err_max:.4} m",
+         (first 10 %) / {:.1} us (last 10 %), of a step with a solve {:.1} / {:.1} us; {} solves, {} failures ({after_warm_up} in the tenth after warm-up, \
+         {at_end} in the last); position error after warm-up <= {err_max:.4} m",
         steps as f64 * sim.dt,
         start.elapsed().as_secs_f64(),
         rss_warm as f64 / 1048576.0,
@@ -138,10 +151,11 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_solve_times() {
         rss_max <= rss_warm + (1 << 20),
         "RSS grew from {rss_warm} to {rss_max} bytes after warm-up"
     );
-    assert!(last <= 1.5 * first, "median step {first} s -> {last} s");
+    // Measured: 8625 solves in both windows (a deterministic count, so equality
+    // is expected; 1.1x leaves room for a changed trigger to fire a few times more).
     assert!(
-        solve_last <= 1.5 * solve_first,
-        "median step with a solve {solve_first} s -> {solve_last} s"
+        at_end * 10 <= after_warm_up * 11,
+        "solves per tenth of the run: {after_warm_up} after warm-up, {at_end} at the end"
     );
     assert!(err_max < 0.1, "left the dock: {err_max} m");
 }
