@@ -144,6 +144,17 @@ fn differences(d: &QpData, a: &QpSolution, b: &QpSolution) -> [f64; 4] {
     ]
 }
 
+/// How much worse than Clarabel's a Riccati objective may be, relative to
+/// max(1, |objective|), for its status: the relative gap tolerance (1e-9 solved,
+/// 1e-7 almost solved).
+fn gap_bound(status: QpStatus) -> f64 {
+    if status == QpStatus::Solved {
+        1e-9
+    } else {
+        1e-7
+    }
+}
+
 /// What [`viol`] may be for a status: the primal tolerance (1e-10 relative,
 /// 1e-7 almost solved) times the rows' scale 1 + |h| (up to ~40 in these units).
 /// Measured over the 10,000 random QPs: at most 1.6e-8 solved; 3.8e-6 almost
@@ -256,13 +267,8 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
         // that differ). A wrong gradient, a dropped constraint or a wrong cone
         // block costs 1e-4 and more.
         let (jr, jc) = (d.objective(&sr), d.objective(&sc));
-        let tol = if or.status == QpStatus::Solved {
-            1e-9
-        } else {
-            1e-7
-        };
         assert!(
-            jr - jc <= tol * jc.abs().max(1.0),
+            jr - jc <= gap_bound(or.status) * jc.abs().max(1.0),
             "case {case} N = {n} {kind:?}: objective {jr} vs Clarabel {jc}"
         );
         diffs.push(differences(&d, &sr, &sc));
@@ -367,13 +373,8 @@ fn warm_start_solves_the_next_sqp_qp() {
         // The same rule as the cold comparison above: no worse than Clarabel
         // beyond the relative gap tolerance (1e-9; 1e-7 almost solved).
         let (jw, jc) = (e.objective(&sw), e.objective(&sc));
-        let tol = if ow.status == QpStatus::Solved {
-            1e-9
-        } else {
-            1e-7
-        };
         assert!(
-            jw - jc <= tol * jc.abs().max(1.0),
+            jw - jc <= gap_bound(ow.status) * jc.abs().max(1.0),
             "case {case} N = {n} {kind:?}: warm objective {jw} vs Clarabel {jc}"
         );
         assert!(

@@ -470,19 +470,10 @@ impl RiccatiCache {
     /// least `mu`: with `s` only `mu / z0` inside (the terminal multiplier is
     /// about `l1 = 1e4`) its NT scaling broke down often enough that the Case I
     /// run needed 23 % more iterations (26.5 per solve against 21.3).
+    /// The deltas must be zero (`x[0] = dx0`), as the solver's warm `load` leaves them.
     pub fn warm_point(&mut self, d: &QpData, mu: f64) {
         let n = self.n;
-        let pt = &mut self.pt;
-        pt.x.iter_mut().for_each(|v| v.fill(0.0));
-        pt.x[0] = d.dx0;
-        pt.u.iter_mut().for_each(|v| v.fill(0.0));
-        for k in 0..n {
-            pt.su[k].fill(0.0);
-            pt.sb[k].fill(0.0);
-        }
-        pt.st0 = 0.0;
-        pt.sc.fill(0.0);
-        self.residuals(d);
+        self.residuals_at_zero_slacks(d);
         let (pt, res) = (&mut self.pt, &self.res);
         let pair = |s: &mut Vec12, z: &mut Vec12, r: &Vec12| {
             for i in 0..12 {
@@ -497,12 +488,21 @@ impl RiccatiCache {
         pt.zt0 = pt.zt0.max(mu);
         pt.st0 = (-res.st0).max(mu / pt.zt0);
         pt.sc = -res.sc;
-        for c in [&mut pt.zc, &mut pt.sc] {
-            let m = soc::min_eig(c);
-            if m < mu {
-                c[0] += mu - m;
-            }
+        soc::lift(&mut pt.zc, mu);
+        soc::lift(&mut pt.sc, mu);
+    }
+
+    /// Residuals with every inequality's `s` at zero, so that `-res` of each
+    /// group is its natural `s = h - G z` (the start points' first step).
+    fn residuals_at_zero_slacks(&mut self, d: &QpData) {
+        let pt = &mut self.pt;
+        for k in 0..self.n {
+            pt.su[k].fill(0.0);
+            pt.sb[k].fill(0.0);
         }
+        pt.st0 = 0.0;
+        pt.sc.fill(0.0);
+        self.residuals(d);
     }
 
     /// Make the start point interior: the slacks at their natural values
@@ -520,13 +520,7 @@ impl RiccatiCache {
         }
         let e = d.term_scale.component_mul(&(d.term_center - pt.x[n]));
         pt.st = (e.norm() - d.term_radius).max(0.0);
-        for k in 0..n {
-            pt.su[k].fill(0.0);
-            pt.sb[k].fill(0.0);
-        }
-        pt.st0 = 0.0;
-        pt.sc.fill(0.0);
-        self.residuals(d);
+        self.residuals_at_zero_slacks(d);
         let (pt, res) = (&mut self.pt, &self.res);
         let lift = |v: &mut Vec12| v.iter_mut().for_each(|x| *x = x.max(1.0));
         for k in 0..n {
@@ -537,14 +531,9 @@ impl RiccatiCache {
             lift(&mut pt.zu[k]);
             lift(&mut pt.zb[k]);
         }
-        pt.st0 = (-res.st0).max(1.0);
         pt.sc = -res.sc;
-        for c in [&mut pt.sc, &mut pt.zc] {
-            let m = soc::min_eig(c);
-            if m < 1.0 {
-                c[0] += 1.0 - m;
-            }
-        }
+        soc::lift(&mut pt.sc, 1.0);
+        soc::lift(&mut pt.zc, 1.0);
         // The slacks' own rows carry the penalty: their multipliers balance the
         // slack's stationarity (`z = l1 + 2 l2 s` minus the others), not 1.
         // With `s` lifted to 1 those pairs would hold `s z ~ l1` (1e6, 1e4) while

@@ -18,6 +18,14 @@ pub fn min_eig(s: &Vec9) -> f64 {
     s[0] - s.fixed_rows::<8>(1).norm()
 }
 
+/// Raise `s0` so that the smallest eigenvalue is at least `floor`.
+pub fn lift(s: &mut Vec9, floor: f64) {
+    let m = min_eig(s);
+    if m < floor {
+        s[0] += floor - m;
+    }
+}
+
 /// Jordan product `u o v = (u'v, u0 v1 + v0 u1)`.
 pub fn jordan(u: &Vec9, v: &Vec9) -> Vec9 {
     let mut r = v.clone_owned() * u[0] + u * v[0];

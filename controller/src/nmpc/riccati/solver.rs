@@ -71,8 +71,8 @@ impl RiccatiQp {
         }
     }
 
+    /// One interior-point solve; `warm` only where `warm_ready` holds.
     fn solve_from(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
-        let warm = warm && self.warm_ready;
         self.warm_ready = false;
         let n = self.cache.n;
         if data.n != n
