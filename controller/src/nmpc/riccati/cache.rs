@@ -2,7 +2,8 @@
 //! (acados' "carve once"): iterate, residuals, search direction, scaling and the
 //! Riccati factors. Nothing here is reallocated by a solve.
 
-use super::{Mat6, Mat68, Mat8, Mat86, Mat9, Vec12, Vec9};
+use super::chol6::Chol6;
+use super::{Mat68, Mat8, Mat86, Mat9, Vec12, Vec9};
 use crate::model::{State, StateJacobian};
 use crate::nmpc::qp::Velocity;
 use crate::thrusters::Thrust;
@@ -140,7 +141,7 @@ pub struct RiccatiCache {
     pub p_vec: Vec<State>,
     pub gain: Vec<Mat68>,
     pub feedforward: Vec<Thrust>,
-    pub chol: Vec<Mat6>,
+    pub chol: Vec<Chol6>,
     /// Scales of the data for the relative stopping tests.
     pub norm_h: f64,
     pub norm_q: f64,
@@ -179,7 +180,7 @@ impl RiccatiCache {
             p_vec: vec![State::zeros(); n + 1],
             gain: vec![Mat68::zeros(); n],
             feedforward: vec![Thrust::zeros(); n],
-            chol: vec![Mat6::identity(); n],
+            chol: vec![Chol6::default(); n],
             norm_h: 1.0,
             norm_q: 1.0,
         }

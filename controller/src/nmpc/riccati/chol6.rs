@@ -2,57 +2,112 @@
 //! with it, written out over fixed-size arrays: the recursion factors one such
 //! matrix per stage and solves with it four times per interior-point iteration,
 //! and nalgebra's general `Cholesky::solve` (column loops over a generic storage)
-//! took a fifth of the solver's time at N = 5.
+//! took a fifth of the solver's time at N = 5. The solve with many right-hand
+//! sides (the gains) runs row by row over all of them at once, so the chain of
+//! dependent steps of a triangular solve is paid once, not per column; each
+//! column sees the same operations in the same order as a solve of its own.
 
 use super::Mat6;
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 
-/// The lower factor `L` of a symmetric positive definite `h` (its lower
-/// triangle is read); `None` if a pivot is not positive and finite.
-pub fn factor(h: &Mat6) -> Option<Mat6> {
-    let mut l = Mat6::zeros();
+/// `L` of `H = L L'`, row-major lower triangle.
+#[derive(Debug, Clone, Copy)]
+pub struct Chol6 {
+    l: [[f64; 6]; 6],
+}
+
+impl Default for Chol6 {
+    fn default() -> Self {
+        let mut l = [[0.0; 6]; 6];
+        (0..6).for_each(|i| l[i][i] = 1.0);
+        Self { l }
+    }
+}
+
+/// The factor of a symmetric positive definite `h` (its lower triangle is
+/// read); `None` if a pivot is not positive and finite.
+pub fn factor(h: &Mat6) -> Option<Chol6> {
+    let mut c = Chol6 { l: [[0.0; 6]; 6] };
     for j in 0..6 {
         let mut d = h[(j, j)];
         for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+            d -= c.l[j][k] * c.l[j][k];
         }
         if !(d > 0.0 && d.is_finite()) {
             return None;
         }
         let ljj = d.sqrt();
-        l[(j, j)] = ljj;
+        c.l[j][j] = ljj;
         for i in j + 1..6 {
             let mut v = h[(i, j)];
             for k in 0..j {
-                v -= l[(i, k)] * l[(j, k)];
+                v -= c.l[i][k] * c.l[j][k];
             }
-            l[(i, j)] = v / ljj;
+            c.l[i][j] = v / ljj;
         }
     }
-    Some(l)
+    Some(c)
 }
 
-/// `H^-1 b` column by column, with `L` from [`factor`].
-pub fn solve<const C: usize>(l: &Mat6, b: &SMatrix<f64, 6, C>) -> SMatrix<f64, 6, C> {
-    let mut x = *b;
-    for c in 0..C {
+impl Chol6 {
+    /// `H^-1 b`.
+    pub fn solve(&self, b: &SVector<f64, 6>) -> SVector<f64, 6> {
+        let l = &self.l;
+        let mut x = [0.0; 6];
         // L y = b, then L' x = y.
         for i in 0..6 {
-            let mut v = x[(i, c)];
+            let mut v = b[i];
             for k in 0..i {
-                v -= l[(i, k)] * x[(k, c)];
+                v -= l[i][k] * x[k];
             }
-            x[(i, c)] = v / l[(i, i)];
+            x[i] = v / l[i][i];
         }
         for i in (0..6).rev() {
-            let mut v = x[(i, c)];
+            let mut v = x[i];
             for k in i + 1..6 {
-                v -= l[(k, i)] * x[(k, c)];
+                v -= l[k][i] * x[k];
             }
-            x[(i, c)] = v / l[(i, i)];
+            x[i] = v / l[i][i];
         }
+        SVector::from(x)
     }
-    x
+
+    /// `H^-1 b` for `C` right-hand sides: each step updates a whole row of
+    /// them (independent lanes), so the dependent chain is paid once.
+    pub fn solve_many<const C: usize>(&self, b: &SMatrix<f64, 6, C>) -> SMatrix<f64, 6, C> {
+        let l = &self.l;
+        let mut x = [[0.0; C]; 6];
+        for i in 0..6 {
+            let mut row = [0.0; C];
+            for (c, r) in row.iter_mut().enumerate() {
+                *r = b[(i, c)];
+            }
+            for k in 0..i {
+                let lik = l[i][k];
+                for c in 0..C {
+                    row[c] -= lik * x[k][c];
+                }
+            }
+            for r in row.iter_mut() {
+                *r /= l[i][i];
+            }
+            x[i] = row;
+        }
+        for i in (0..6).rev() {
+            let mut row = x[i];
+            for k in i + 1..6 {
+                let lki = l[k][i];
+                for c in 0..C {
+                    row[c] -= lki * x[k][c];
+                }
+            }
+            for r in row.iter_mut() {
+                *r /= l[i][i];
+            }
+            x[i] = row;
+        }
+        SMatrix::from_fn(|i, c| x[i][c])
+    }
 }
 
 #[cfg(test)]
@@ -64,14 +119,18 @@ mod tests {
     fn solves_agree_with_nalgebra() {
         let m = Mat6::from_fn(|i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
         let h = m * m.transpose() + Mat6::identity() * 1e-3;
-        let l = factor(&h).unwrap();
+        let c = factor(&h).unwrap();
+        let l = Mat6::from_fn(|i, j| c.l[i][j]);
         // Exact identities up to rounding on O(1) data with cond(h) ~ 1e4.
         assert!((l * l.transpose() - h).amax() < 1e-12);
         let b = SMatrix::<f64, 6, 8>::from_fn(|i, j| (i as f64 - j as f64 * 0.5).cos());
-        let x = solve(&l, &b);
+        let x = c.solve_many(&b);
         assert!((h * x - b).amax() < 1e-9);
         let reference = h.cholesky().unwrap().solve(&b);
         assert!((x - reference).amax() < 1e-9 * reference.amax());
+        // One right-hand side: the same numbers as a column of the many.
+        let x3 = c.solve(&b.column(3).into_owned());
+        assert!((x3 - x.column(3)).amax() < 1e-12 * reference.amax());
     }
 
     #[test]

@@ -235,7 +235,7 @@ impl RiccatiCache {
             let Some(chol) = chol6::factor(&huu) else {
                 return false;
             };
-            let gain = -chol6::solve(&chol, &hux);
+            let gain = -chol.solve_many(&hux);
             if k >= 1 {
                 let pa = p * a;
                 let mut pk = a.tr_mul(&pa) + hux.tr_mul(&gain);
@@ -344,7 +344,7 @@ impl RiccatiCache {
             let ct = -self.res.y[k];
             let pc = self.p_mat[k + 1] * ct + self.p_vec[k + 1];
             let hu = self.g_u[k] + self.b[k].tr_mul(&pc);
-            self.feedforward[k] = -chol6::solve(&self.chol[k], &hu);
+            self.feedforward[k] = -self.chol[k].solve(&hu);
             if k >= 1 {
                 self.p_vec[k] = self.g_x[k] + d.a[k].tr_mul(&pc) + self.gain[k].tr_mul(&hu);
             }
