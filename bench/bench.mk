@@ -8,6 +8,15 @@ BENCH_OUT ?= target/bench
 BENCH_PY311 ?= python3
 # A pyenv shim named python3.12 may exist without working: test that it runs.
 BENCH_PY312 ?= $(shell python3.12 --version >/dev/null 2>&1 && command -v python3.12 || echo $(HOME)/.pyenv/versions/3.12.1/bin/python3.12)
+# Ours is built for the instruction set of the peer it is compared with: the wheel's
+# BLASFEO is built for HASWELL (AVX2, FMA), so ours gets x86-64-v3 where this CPU
+# has it, in its own target folder (the default build, and the FMU, stay portable
+# x86-64; the closed loop is also run on that build). Rust contracts no a*b+c into an
+# FMA, so both builds give bit-identical results (checked: `etqmpc dock` CSVs).
+BENCH_RUSTFLAGS ?= $(shell [ "$$(uname -m)" = x86_64 ] && grep -qw avx2 /proc/cpuinfo && \
+	grep -qw fma /proc/cpuinfo && grep -qw bmi2 /proc/cpuinfo && echo "-C target-cpu=x86-64-v3")
+BENCH_TARGET ?= target/bench-build
+BENCH_CARGO = RUSTFLAGS="$(BENCH_RUSTFLAGS)" CARGO_TARGET_DIR=$(BENCH_TARGET) $(CARGO)
 BENCH_ACADOS_PKG = $(BENCH_DIR)/.venv-acados/lib/python3.12/site-packages/acados
 
 .PHONY: bench bench-venvs bench-inner bench-test
@@ -32,14 +41,16 @@ bench-venvs: $(BENCH_DIR)/.venv-casadi/.installed $(BENCH_DIR)/.venv-acados/.ins
 
 bench-inner:
 	mkdir -p $(BENCH_OUT)
-	$(CARGO) bench -q -p controller --bench inner > $(BENCH_OUT)/inner.json
+	$(BENCH_CARGO) bench -q -p controller --bench inner > $(BENCH_OUT)/inner.json
 
 bench: bench-venvs
 	@start=$$(date +%s); \
-	$(CARGO) build --release -p controller -p etqmpc-bench && \
+	$(BENCH_CARGO) build --release -p controller -p etqmpc-bench && \
+	$(CARGO) build --release -p etqmpc-bench && \
 	$(MAKE) --no-print-directory bench-inner && \
 	$(BENCH_DIR)/.venv-casadi/bin/python $(BENCH_DIR)/harness.py \
-	  --bin target/release/etqmpc-bench --out $(BENCH_OUT) --inner $(BENCH_OUT)/inner.json \
+	  --bin $(BENCH_TARGET)/release/etqmpc-bench --bin-portable target/release/etqmpc-bench \
+	  --rustflags "$(BENCH_RUSTFLAGS)" --out $(BENCH_OUT) --inner $(BENCH_OUT)/inner.json \
 	  $(if $(BENCH_QUICK),--quick) $(if $(BENCH_QP_SOLVER),--qp-solver $(BENCH_QP_SOLVER)) && \
 	echo "make bench: $$(( $$(date +%s) - start )) s"
 

@@ -15,7 +15,13 @@ one run on one machine, interleaved.
    relative difference of the cost, every plan scored by one evaluator
    (`ocp.cost_function`: the plan rolled out on the nominal model).
 
-Usage: python bench/harness.py --bin target/release/etqmpc-bench --out target/bench
+Ours is built for the instruction set acados' BLASFEO in the wheel is built for
+(HASWELL: AVX2, FMA) where this CPU has it (`bench.mk`, BENCH_RUSTFLAGS); the
+closed loop is run a second time with the default (portable x86-64) build given as
+`--bin-portable`, which is what `make build` and the FMU use.
+
+Usage: python bench/harness.py --bin target/bench-build/release/etqmpc-bench --out target/bench
+       [--bin-portable target/release/etqmpc-bench] [--rustflags FLAGS]
        [--quick] [--qp-solver riccati|clarabel] [--inner target/bench/inner.json]
 """
 
@@ -195,10 +201,15 @@ def run(args):
         print(f"  N={n}: {time.perf_counter() - t_n:.1f} s", flush=True)
 
     print("== closed loop, Case I", flush=True)
-    cl_argv = [args.bin, "closed-loop", "--reps", "1" if args.quick else "3"]
-    if args.qp_solver:
-        cl_argv += ["--qp-solver", args.qp_solver]
-    cl = json.loads(subprocess.run(cl_argv, check=True, capture_output=True, text=True).stdout)
+
+    def closed_loop(binary):
+        argv = [binary, "closed-loop", "--reps", "1" if args.quick else "3"]
+        if args.qp_solver:
+            argv += ["--qp-solver", args.qp_solver]
+        return json.loads(subprocess.run(argv, check=True, capture_output=True, text=True).stdout)
+
+    cl = closed_loop(args.bin)
+    portable = closed_loop(args.bin_portable)["runs"] if args.bin_portable else None
     ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
     ac = procs["acados"].ask({"op": "closed_loop", "ocp": ocp_cl, "refs": cl["refs"], "x0": cl["uuv0"]})
     for p in procs.values():
@@ -211,6 +222,9 @@ def run(args):
         "etqmpc_exact": runs["etqmpc_exact"]["controller_cpu_s_per_sim_s"],
         "mpc_exact": runs["mpc_exact"]["controller_cpu_s_per_sim_s"],
     }
+    if portable:
+        for k in ("etqmpc", "mpc"):
+            closed[f"{k}_portable"] = portable[k]["controller_cpu_s_per_sim_s"]
     inner = None
     if args.inner and os.path.exists(args.inner):
         with open(args.inner) as f:
@@ -218,7 +232,9 @@ def run(args):
     summary = {
         "solve_time_us": results,
         "closed_loop_cpu_s_per_sim_s": closed,
-        "closed_loop_detail": {"ours": runs, "acados_rti_every_step": ac},
+        "closed_loop_detail": {"ours": runs, "ours_portable": portable,
+                               "acados_rti_every_step": ac},
+        "ours_rustflags": args.rustflags,
         "inner_us": inner,
         "activity": activity,
         "reference_crosscheck_ipopt_1e-10": crosscheck,
@@ -275,9 +291,16 @@ def print_table(s, horizons):
     print("\nClosed loop, Case I: controller CPU s per simulated s")
     for k, v in c.items():
         print(f"  {k:24} {v:.4f}")
-    print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}")
-    e = s["closed_loop_detail"]["ours"]["etqmpc"]
-    print(f"  ETQMPC whole 20 s run: {e['whole_run_wall_s']:.3f} s = {e['realtime_factor']:.0f}x real time")
+    print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}"
+          f" (ours built with RUSTFLAGS '{s.get('ours_rustflags') or ''}')")
+    if "etqmpc_portable" in c:
+        print(f"  etqmpc_portable / acados_rti_every_step = "
+              f"{c['etqmpc_portable'] / c['acados_rti_every_step']:.2f} (default build)")
+    for key in ("ours", "ours_portable"):
+        e = (s["closed_loop_detail"].get(key) or {}).get("etqmpc")
+        if e:
+            print(f"  ETQMPC whole 20 s run ({key}): {e['whole_run_wall_s']:.3f} s = "
+                  f"{e['realtime_factor']:.0f}x real time")
     if s["inner_us"]:
         print("\nInner pieces (median us):", json.dumps(s["inner_us"].get("median_us", s["inner_us"])))
 
@@ -289,4 +312,6 @@ if __name__ == "__main__":
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--qp-solver", default=None)
     ap.add_argument("--inner", default=None)
+    ap.add_argument("--bin-portable", default=None)
+    ap.add_argument("--rustflags", default="")
     run(ap.parse_args())

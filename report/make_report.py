@@ -444,7 +444,9 @@ def bench_section(rep: Report, bench_path: Path) -> None:
         rows.append(row)
     rep.p(f"Per-solve time in ms, median / p99, over the same replay of initial states for every tool "
           f"(QP solver of ours: {html.escape(str(b.get('qp_solver', '?')))}; machine: "
-          f"{html.escape(machine(b.get('machine')))}; whole bench {fmt(b.get('bench_wall_s'))} s"
+          f"{html.escape(machine(b.get('machine')))}; ours built with RUSTFLAGS "
+          f"'{html.escape(str(b.get('ours_rustflags') or ''))}', the portable default build "
+          f"in the closed loop's *_portable rows; whole bench {fmt(b.get('bench_wall_s'))} s"
           f"{'; quick mode' if b.get('quick') else ''}).")
     rep.body.append(table(["tool"] + [f"N = {n}" for n in ns], rows))
     rows = []
@@ -490,11 +492,11 @@ def crosstool_section(rep: Report) -> None:
          "docks (1669 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
         ["<code>fmpy validate</code> on both FMUs", "No problems found"],
         ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> vs <code>uuv_plant.fmu</code> + "
-         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.56 cm; docked, capture 13.44 s"],
+         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.41 cm; docked, capture 13.56 s"],
         ["MuJoCo <code>matched</code> vs Rust RK4, open loop, re-synchronised every 1 s",
          "0.24 cm / 0.55 deg at timestep 0.01 s, 0.05 cm / 0.12 deg at 0.002 s"],
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
-         "both dock: Case I captured at 15.63 s (0.6 cm), Case II at 13.60 s (0.8 cm); roll at most "
+         "both dock: Case I captured at 14.80 s (0.39 cm), Case II at 13.39 s (0.60 cm); roll at most "
          "3.3 deg, pitch 7.6 deg (passive: BG 20 cm and tail fins)"],
     ], "text"))
     d = rep.results / "mujoco_case2"
