@@ -212,6 +212,9 @@ def run(args):
     portable = closed_loop(args.bin_portable)["runs"] if args.bin_portable else None
     ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
     ac = procs["acados"].ask({"op": "closed_loop", "ocp": ocp_cl, "refs": cl["refs"], "x0": cl["uuv0"]})
+    # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
+    acq = procs["acados"].ask({"op": "replay_states", "ocp": ocp_cl, "refs": cl["refs"],
+                               "states": cl["quantized_states"]})
     for p in procs.values():
         p.close()
     runs = cl["runs"]
@@ -219,6 +222,7 @@ def run(args):
         "etqmpc": runs["etqmpc"]["controller_cpu_s_per_sim_s"],
         "mpc": runs["mpc"]["controller_cpu_s_per_sim_s"],
         "acados_rti_every_step": ac["solver_cpu_s_per_sim_s"],
+        "acados_rti_on_quantized_states": acq["solver_cpu_s_per_sim_s"],
         "etqmpc_exact": runs["etqmpc_exact"]["controller_cpu_s_per_sim_s"],
         "mpc_exact": runs["mpc_exact"]["controller_cpu_s_per_sim_s"],
     }
@@ -233,7 +237,8 @@ def run(args):
         "solve_time_us": results,
         "closed_loop_cpu_s_per_sim_s": closed,
         "closed_loop_detail": {"ours": runs, "ours_portable": portable,
-                               "acados_rti_every_step": ac},
+                               "acados_rti_every_step": ac,
+                               "acados_rti_on_quantized_states": acq},
         "ours_rustflags": args.rustflags,
         "inner_us": inner,
         "activity": activity,
@@ -293,6 +298,11 @@ def print_table(s, horizons):
         print(f"  {k:24} {v:.4f}")
     print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}"
           f" (ours built with RUSTFLAGS '{s.get('ours_rustflags') or ''}')")
+    q = s["closed_loop_detail"]["acados_rti_on_quantized_states"]
+    print(f"  etqmpc / acados_rti_on_quantized_states = "
+          f"{c['etqmpc'] / c['acados_rti_on_quantized_states']:.2f} (acados: median "
+          f"{q['solve_time_us_median']:.0f} us, {q['qp_iterations_mean']:.1f} QP iterations per tick;"
+          f" exact feedback: {s['closed_loop_detail']['acados_rti_every_step']['solve_time_us_median']:.0f} us)")
     if "etqmpc_portable" in c:
         print(f"  etqmpc_portable / acados_rti_every_step = "
               f"{c['etqmpc_portable'] / c['acados_rti_every_step']:.2f} (default build)")

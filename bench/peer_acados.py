@@ -217,11 +217,12 @@ def closed_loop(problem_like, refs, x0, build_dir):
     x = np.array(x0, dtype=float)
     refs = np.array(refs).T
     steps = int(round(problem_like["duration"] / problem_like["dt"]))
-    total, wall, times, sq, fails = 0.0, 0.0, [], 0.0, 0
+    total, wall, times, sq, fails, qp_iter = 0.0, 0.0, [], 0.0, 0, []
     for k in range(steps):
         w0 = time.perf_counter()
         r = s.solve_at(x, refs[:, k : k + n + 1])
         wall += time.perf_counter() - w0
+        qp_iter.append(int(np.asarray(s.ocp.get_stats("qp_iter")).ravel()[-1]))
         fails += r["status"] not in (0, 2)
         total += r["time_us"] * 1e-6
         times.append(r["time_us"])
@@ -235,8 +236,36 @@ def closed_loop(problem_like, refs, x0, build_dir):
         "python_wall_s_per_sim_s": wall / sim_s,
         "solves": steps,
         "solve_time_us_median": float(np.median(times)),
+        "qp_iterations_mean": float(np.mean(qp_iter)),
         "status_failures": fails,
         "mse_position_mean": sq / steps,
+    }
+
+
+def replay_states(problem_like, refs, states, build_dir):
+    """RTI at every tick from the states ETQMPC saw on quantized feedback in our
+    Case I run (open loop: the plant is not driven by acados' commands), warm-started
+    from its own previous solution shifted, as in `closed_loop`: acados' solve time
+    on the same feedback as ours."""
+    n = problem_like["n"]
+    problem_like = dict(problem_like, solves=[{"x0": states[0]}])
+    s = Solver(problem_like, "rti", build_dir, tag="closed_loop_")
+    refs = np.array(refs).T
+    total, times, fails, qp_iter = 0.0, [], 0, []
+    for k, x in enumerate(states):
+        r = s.solve_at(np.array(x, dtype=float), refs[:, k : k + n + 1])
+        fails += r["status"] not in (0, 2)
+        total += r["time_us"] * 1e-6
+        times.append(r["time_us"])
+        qp_iter.append(int(np.asarray(s.ocp.get_stats("qp_iter")).ravel()[-1]))
+    sim_s = len(states) * problem_like["dt"]
+    return {
+        "solver_cpu_s_per_sim_s": total / sim_s,
+        "solves": len(states),
+        "solve_time_us_median": float(np.median(times)),
+        "qp_iterations_median": float(np.median(qp_iter)),
+        "qp_iterations_mean": float(np.mean(qp_iter)),
+        "status_failures": fails,
     }
 
 
@@ -253,6 +282,8 @@ def main(build_dir, paths):
     def handle(req):
         if req.get("op") == "closed_loop":
             return closed_loop(req["ocp"], req["refs"], req["x0"], build_dir)
+        if req.get("op") == "replay_states":
+            return replay_states(req["ocp"], req["refs"], req["states"], build_dir)
         key = (req["n"], req["mode"])
         if req["start"] == 0 or key not in replays:
             solvers[key].reset()

@@ -28,6 +28,21 @@ def fluid_case2(tmp_path_factory):
     return out
 
 
+def _can_render():
+    """Whether MuJoCo renders in this process at all (a one-geom scene through the same
+    path as the plant's renders, dm_control's Physics.render on MUJOCO_GL): where it
+    does, a run that returns a render note has a bug of its own (the run catches every
+    exception of its renderer to keep its results)."""
+    try:
+        from dm_control import mujoco as dm_mujoco
+
+        physics = dm_mujoco.Physics.from_xml_string(
+            '<mujoco><worldbody><geom size="0.1"/></worldbody></mujoco>')
+        return physics.render(height=32, width=32).shape == (32, 32, 3)
+    except Exception:  # noqa: BLE001 - any GL backend failure means: cannot render here
+        return False
+
+
 def _check_docking(s):
     print({k: s[k] for k in ("docked", "capture_time_s", "final_position_error", "final_velocity_error",
                              "max_abs_thrust", "max_roll_deg", "max_pitch_deg", "solves", "wall_time_s")})
@@ -52,12 +67,13 @@ def test_fluid_case2_writes_outputs(fluid_case2):
     assert s["completed"] and s["steps"] == 2000 and s["max_abs_thrust"] <= 500.0
     header = (fluid_case2 / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[:9] == ["t", "x", "y", "z", "psi", "u", "v", "w", "r"] and "ref_x" in header
-    if s["render_note"] is None:
+    if _can_render():
+        assert s["render_note"] is None, s["render_note"]
         assert s["renders"] == ["start.png", "middle.png", "capture.png"]
         for name in s["renders"]:
             assert (fluid_case2 / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     else:
-        assert "MUJOCO_GL" in s["render_note"]
+        assert s["renders"] == [] and "MUJOCO_GL" in s["render_note"]
 
 
 def test_fluid_case2_docks(fluid_case2):

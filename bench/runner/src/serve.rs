@@ -142,7 +142,13 @@ fn serve_one(
 }
 
 /// One Case I run tick by tick, timing the controller alone.
-fn timed_run(scenario: &Scenario, kind: ControllerKind, exact: bool) -> Result<Value, String> {
+/// One timed closed loop; also returns the state the controller saw at every tick
+/// (quantized unless `exact`), recorded outside the timed calls.
+fn timed_run(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    exact: bool,
+) -> Result<(Value, Vec<State>), String> {
     let mut settings = scenario.controller.clone();
     if exact {
         settings.feedback.quantize = false;
@@ -159,6 +165,7 @@ fn timed_run(scenario: &Scenario, kind: ControllerKind, exact: bool) -> Result<V
     let (mut ctrl_cpu, mut ctrl_wall) = (0.0, 0.0);
     let mut x = x0;
     let mut sq = 0.0;
+    let mut seen = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * dt;
         let dock = scenario.dock_state(t);
@@ -167,6 +174,7 @@ fn timed_run(scenario: &Scenario, kind: ControllerKind, exact: bool) -> Result<V
         let out = ctrl.step(t, &x, &dock);
         ctrl_wall += w0.elapsed().as_secs_f64();
         ctrl_cpu += thread_cpu_s() - c0;
+        seen.push(out.x_q);
         let e = controller::frames::state_difference(&out.x_d, &x);
         sq += e.fixed_rows::<3>(0).norm_squared() / 3.0;
         x = plant.rk4(&x, &out.thrust, &scenario.disturbance(&x), dt);
@@ -175,7 +183,7 @@ fn timed_run(scenario: &Scenario, kind: ControllerKind, exact: bool) -> Result<V
     let sim_s = steps as f64 * dt;
     let stats = ctrl.stats();
     let solve_s = stats.solve_time_total_us * 1e-6;
-    Ok(json!({
+    let row = json!({
         "controller_cpu_s_per_sim_s": ctrl_cpu / sim_s,
         "controller_wall_s_per_sim_s": ctrl_wall / sim_s,
         "solve_wall_s_per_sim_s": solve_s / sim_s,
@@ -187,7 +195,8 @@ fn timed_run(scenario: &Scenario, kind: ControllerKind, exact: bool) -> Result<V
         "terminal_slack_active": stats.terminal_slack_active,
         "solver_failures": stats.solver_failures,
         "mse_position_mean": sq / steps as f64,
-    }))
+    });
+    Ok((row, seen))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -205,6 +214,7 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
         scenario.controller.nmpc = serde_json::from_value(v).map_err(|e| e.to_string())?;
     }
     let mut rows = serde_json::Map::new();
+    let mut quantized_states = Vec::new();
     for (kind, exact) in [
         (ControllerKind::Etqmpc, false),
         (ControllerKind::Mpc, false),
@@ -215,7 +225,11 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
         let mut runs = Vec::new();
         let mut whole = Vec::new();
         for _ in 0..reps {
-            runs.push(timed_run(&scenario, kind, exact)?);
+            let (row, seen) = timed_run(&scenario, kind, exact)?;
+            runs.push(row);
+            if kind == ControllerKind::Etqmpc && !exact {
+                quantized_states = seen;
+            }
             // The whole run as a user starts it: planning, controller, plant, metrics.
             let w0 = Instant::now();
             scenario.run(kind, exact).map_err(|e| e.to_string())?;
@@ -259,6 +273,12 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
         "nmpc_settings": serde_json::to_value(&scenario.controller.nmpc).map_err(|e| e.to_string())?,
         "uuv0": scenario.uuv0,
         "refs": refs,
+        // What ETQMPC saw at each tick on quantized feedback: the peers' RTI is
+        // replayed on it (their closed loop runs on exact feedback).
+        "quantized_states": quantized_states
+            .iter()
+            .map(|x| x.iter().copied().collect::<Vec<f64>>())
+            .collect::<Vec<_>>(),
         "ocp": crate::problem::ocp_data(&Uuv::default(), &scenario.controller.nmpc),
     });
     println!("{doc}");
