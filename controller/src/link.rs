@@ -159,11 +159,14 @@ impl LossModel {
     }
 
     /// Gilbert-Elliott with loss only in the bad state (the classic Gilbert
-    /// model), mean loss `mean` and mean burst length `burst` messages.
+    /// model), mean loss `mean` and mean burst length `burst` messages. At the
+    /// largest mean a burst allows, `burst / (1 + burst)`, `P(good -> bad)` is 1
+    /// exactly; rounding can put it an ulp above (0.9 with bursts of 9: 1 + 2e-16),
+    /// which `validate` would reject, so it is capped at 1.
     pub fn bursty(mean: f64, burst: f64) -> Self {
         let p_bad_to_good = 1.0 / burst;
         LossModel::GilbertElliott {
-            p_good_to_bad: p_bad_to_good * mean / (1.0 - mean),
+            p_good_to_bad: (p_bad_to_good * mean / (1.0 - mean)).min(1.0),
             p_bad_to_good,
             loss_good: 0.0,
             loss_bad: 1.0,
@@ -626,6 +629,24 @@ mod tests {
         let bursts = lost.windows(2).filter(|w| !w[0] && w[1]).count() as f64;
         let mean_burst = rate * lost.len() as f64 / bursts;
         assert!((mean_burst - 50.0).abs() < 8.0, "{mean_burst}");
+    }
+
+    #[test]
+    fn the_largest_bursty_loss_is_a_valid_model() {
+        // loss = burst / (1 + burst) is allowed (the FMU's `link.loss` rule); at 0.9
+        // with bursts of 9 the division gives P(good -> bad) = 1 + 2e-16 uncapped.
+        for (mean, burst) in [
+            (0.9, 9.0),
+            (0.5, 1.0),
+            (0.99, 99.0),
+            (1e6 / (1.0 + 1e6), 1e6),
+        ] {
+            let m = LossModel::bursty(mean, burst);
+            assert!(m.validate().is_ok(), "{mean} with bursts of {burst}: {m:?}");
+            // Every message is lost in the bad state and the chain always enters it:
+            // the mean is still the one asked for.
+            assert!((m.mean_loss() - mean).abs() < 1e-12, "{}", m.mean_loss());
+        }
     }
 
     #[test]

@@ -3,12 +3,16 @@ sets the controller FMU's `link.*` parameters (the link of controller::link runs
 the same code as the Rust scenario runner's; fmu/tests checks that the two agree bit for bit)."""
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from fmu_common import fmu_path
 from plant_mujoco.cli import main
-from plant_mujoco.master import DockRunConfig, LinkConfig, run_dock, summarize
+from plant_mujoco.controller_fmu import ControllerFmu, FmuError
+from plant_mujoco.hov import HovMotion
+from plant_mujoco.master import DockRunConfig, LinkConfig, dock_inputs, run_dock, summarize
 
 
 @pytest.fixture(scope="module")
@@ -75,3 +79,41 @@ def test_latency_reaches_the_fmu():
     s = summarize(run_dock(DockRunConfig(fmu=fmu_path("etqmpc"), case=1, fidelity="matched", duration=1.0,
                                          link=LinkConfig(latency=0.2))))
     assert (s["rejected_samples"], s["link_messages_lost"]) == (20, 0)
+
+
+# Each rule of LinkConfig.validate at and just past its boundary. The master checks the
+# link before it starts the FMU (an error before any physics), and the FMU checks it
+# again at fmi2ExitInitializationMode; the two copies of the rules must agree, or a
+# configuration would pass one and fail the other.
+LINK_EDGES = [
+    {}, {"loss": 1.0}, {"loss": 1.0 + 1e-9}, {"loss": -1e-9}, {"loss": math.nan},
+    {"burst_length": 1.0}, {"burst_length": 0.999}, {"burst_length": 1e6}, {"burst_length": 1e6 * 1.001},
+    {"burst_length": 9.0, "loss": 0.9}, {"burst_length": 9.0, "loss": 0.9 + 1e-6},
+    {"latency": 10.0}, {"latency": 10.001}, {"latency": -1e-9}, {"latency": math.inf},
+    {"bandwidth": 1.0}, {"bandwidth": 0.999}, {"bandwidth": 1e9}, {"bandwidth": 1.001e9},
+    {"seed": 0}, {"seed": 2**31 - 1}, {"seed": -1},
+]
+
+
+@pytest.mark.parametrize("edge", LINK_EDGES, ids=lambda e: ",".join(f"{k}={v}" for k, v in e.items()) or "ideal")
+def test_link_rules_match_the_fmu(edge):
+    link = LinkConfig(**edge)
+    try:
+        link.validate()
+        python_ok = True
+    except ValueError:
+        python_ok = False
+    ctrl = ControllerFmu(fmu_path("etqmpc"))
+    try:
+        ctrl.set_link(link)
+        hov = HovMotion()
+        ctrl.initialize(np.zeros(8), dock_inputs(hov, 0.0))
+        fmu_ok = True
+    except FmuError as e:
+        fmu_ok = False
+        # The FMU's error names the parameter it rejected.
+        assert "link" in str(e) or "link" in ctrl.last_reason(), (str(e), ctrl.last_reason())
+    finally:
+        ctrl.close()
+    assert python_ok == fmu_ok, f"{edge}: master {'accepts' if python_ok else 'rejects'}, FMU " \
+                                f"{'accepts' if fmu_ok else 'rejects'}"
