@@ -48,6 +48,13 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_work() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(360_000);
+    assert!(
+        steps >= 100,
+        "FMU_SOAK_STEPS must be at least 100, got {steps}"
+    );
+    // Tenth i of the run: steps i * steps / 10 .. (i + 1) * steps / 10, every step in
+    // one of them whatever the step count.
+    let tenth = |i: usize| i * steps / 10..(i + 1) * steps / 10;
     let s = Scenario::case(2).unwrap();
     let [fx, fy, fz] = s.current_force;
     // Quantized relative to the dock: in the absolute frame the logarithmic
@@ -72,14 +79,15 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_work() {
     };
     assert!(same_dock(&sim));
     let umax = sim.controller.get(&["thrustMax"]).1[0];
-    let warm = steps / 10;
+    let warm = tenth(0).end;
     // Written through before the run, so that its pages are resident before
     // warm-up and do not show as growth.
     let mut step_s = vec![f64::NAN; steps];
     let mut solved = vec![true; steps];
-    let mut scratch = vec![f64::NAN; (steps / 10).max(1)];
+    let mut scratch = vec![f64::NAN; steps / 10 + 1];
     // Solves so far at the end of each tenth of the run.
     let mut solves_at = [0_i32; 10];
+    let mut done_tenths = 0;
     let (mut rss_warm, mut rss_max) = (0, 0);
     let mut err_max = 0.0_f64;
     let start = Instant::now();
@@ -100,12 +108,11 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_work() {
         if k > warm && k % 1000 == 0 {
             rss_max = rss_max.max(rss_bytes());
         }
-        if (k + 1) % (steps / 10).max(1) == 0 {
+        if k + 1 == tenth(done_tenths).end {
             let (_, c) = sim.controller.get_int(&["solves"]);
-            if let Some(slot) = solves_at.get_mut((k + 1) / (steps / 10).max(1) - 1) {
-                *slot = c[0];
-            }
-            let m = median_in(&step_s[k + 1 - (steps / 10).max(1)..=k], &mut scratch);
+            solves_at[done_tenths] = c[0];
+            let m = median_in(&step_s[tenth(done_tenths)], &mut scratch);
+            done_tenths += 1;
             eprintln!(
                 "soak: t = {:6.0} s: RSS {:.3} MiB, median step {:.1} us, {} solves, \
                  position error after warm-up <= {err_max:.4} m",
@@ -119,14 +126,14 @@ fn an_hour_behind_the_moving_hov_with_flat_memory_and_steady_work() {
     assert!(same_dock(&sim));
     let rss_end = rss_bytes();
     rss_max = rss_max.max(rss_end);
-    let n = (steps / 10).max(1);
-    let first = median(&mut step_s[..n].to_vec());
-    let last = median(&mut step_s[steps - n..].to_vec());
+    assert_eq!(done_tenths, 10);
+    let first = median(&mut step_s[tenth(0)].to_vec());
+    let last = median(&mut step_s[tenth(9)].to_vec());
     let solve_times = |r: std::ops::Range<usize>| -> Vec<f64> {
         r.filter(|&k| solved[k]).map(|k| step_s[k]).collect()
     };
-    let solve_first = median(&mut solve_times(0..n));
-    let solve_last = median(&mut solve_times(steps - n..steps));
+    let solve_first = median(&mut solve_times(tenth(0)));
+    let solve_last = median(&mut solve_times(tenth(9)));
     let (_, counts) = sim.controller.get_int(&["solves", "solverFailures"]);
     let after_warm_up = solves_at[1] - solves_at[0];
     let at_end = solves_at[9] - solves_at[8];
