@@ -211,10 +211,22 @@ def run(args):
     cl = closed_loop(args.bin)
     portable = closed_loop(args.bin_portable)["runs"] if args.bin_portable else None
     ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
-    ac = procs["acados"].ask({"op": "closed_loop", "ocp": ocp_cl, "refs": cl["refs"], "x0": cl["uuv0"]})
+    # acados' runs take the same statistic as ours: the median of `reps` runs
+    # (by CPU per simulated second; the other figures are that run's).
+    reps = 1 if args.quick else 3
+
+    def acados_median(request):
+        runs_ = sorted((procs["acados"].ask(request) for _ in range(reps)),
+                       key=lambda r: r["solver_cpu_s_per_sim_s"])
+        pick = dict(runs_[len(runs_) // 2])
+        pick["reps"] = reps
+        pick["solver_cpu_s_per_sim_s_runs"] = [r["solver_cpu_s_per_sim_s"] for r in runs_]
+        return pick
+
+    ac = acados_median({"op": "closed_loop", "ocp": ocp_cl, "refs": cl["refs"], "x0": cl["uuv0"]})
     # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
-    acq = procs["acados"].ask({"op": "replay_states", "ocp": ocp_cl, "refs": cl["refs"],
-                               "states": cl["quantized_states"]})
+    acq = acados_median({"op": "replay_states", "ocp": ocp_cl, "refs": cl["refs"],
+                         "states": cl["quantized_states"]})
     for p in procs.values():
         p.close()
     runs = cl["runs"]
