@@ -8,7 +8,7 @@
 //! column sees the same operations in the same order as a solve of its own.
 
 use super::Mat6;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 /// `L` of `H = L L'`, row-major lower triangle.
 #[derive(Debug, Clone, Copy)]
@@ -50,31 +50,9 @@ pub fn factor(h: &Mat6) -> Option<Chol6> {
 }
 
 impl Chol6 {
-    /// `H^-1 b`.
-    pub fn solve(&self, b: &SVector<f64, 6>) -> SVector<f64, 6> {
-        let l = &self.l;
-        let mut x = [0.0; 6];
-        // L y = b, then L' x = y.
-        for i in 0..6 {
-            let mut v = b[i];
-            for k in 0..i {
-                v -= l[i][k] * x[k];
-            }
-            x[i] = v / l[i][i];
-        }
-        for i in (0..6).rev() {
-            let mut v = x[i];
-            for k in i + 1..6 {
-                v -= l[k][i] * x[k];
-            }
-            x[i] = v / l[i][i];
-        }
-        SVector::from(x)
-    }
-
-    /// `H^-1 b` for `C` right-hand sides: each step updates a whole row of
-    /// them (independent lanes), so the dependent chain is paid once.
-    pub fn solve_many<const C: usize>(&self, b: &SMatrix<f64, 6, C>) -> SMatrix<f64, 6, C> {
+    /// `H^-1 b` for `C` right-hand sides (one: a vector): each step updates a
+    /// whole row of them (independent lanes), so the dependent chain is paid once.
+    pub fn solve<const C: usize>(&self, b: &SMatrix<f64, 6, C>) -> SMatrix<f64, 6, C> {
         let l = &self.l;
         let mut x = [[0.0; C]; 6];
         for i in 0..6 {
@@ -124,7 +102,7 @@ mod tests {
         // Exact identities up to rounding on O(1) data with cond(h) ~ 1e4.
         assert!((l * l.transpose() - h).amax() < 1e-12);
         let b = SMatrix::<f64, 6, 8>::from_fn(|i, j| (i as f64 - j as f64 * 0.5).cos());
-        let x = c.solve_many(&b);
+        let x = c.solve(&b);
         assert!((h * x - b).amax() < 1e-9);
         let reference = h.cholesky().unwrap().solve(&b);
         assert!((x - reference).amax() < 1e-9 * reference.amax());

@@ -235,7 +235,7 @@ impl RiccatiCache {
             let Some(chol) = chol6::factor(&huu) else {
                 return false;
             };
-            let gain = -chol.solve_many(&hux);
+            let gain = -chol.solve(&hux);
             if k >= 1 {
                 let pa = p * a;
                 let mut pk = a.tr_mul(&pa) + hux.tr_mul(&gain);

@@ -217,17 +217,14 @@ impl RiccatiQp {
         c.norm_h = nh.max(d.dx0.amax());
         c.norm_q = nq;
         let pt = &mut c.pt;
-        if warm {
-            // Multipliers and slacks stay for `warm_point`; the unconstrained
-            // try starts from zero deltas either way.
-            pt.x.iter_mut().for_each(|v| v.fill(0.0));
-            pt.x[0] = d.dx0;
-            pt.u.iter_mut().for_each(|v| v.fill(0.0));
-            return;
-        }
+        // The unconstrained try starts from zero deltas either way.
         pt.x.iter_mut().for_each(|v| v.fill(0.0));
         pt.x[0] = d.dx0;
         pt.u.iter_mut().for_each(|v| v.fill(0.0));
+        if warm {
+            // Multipliers and slacks stay for `warm_point`.
+            return;
+        }
         pt.sv.iter_mut().for_each(|v| v.fill(0.0));
         pt.y.iter_mut().for_each(|v| v.fill(0.0));
         for v in [&mut pt.su, &mut pt.zu, &mut pt.sb, &mut pt.zb] {
