@@ -201,9 +201,12 @@ def run(args):
         print(f"  N={n}: {time.perf_counter() - t_n:.1f} s", flush=True)
 
     print("== closed loop, Case I", flush=True)
+    # Ours and acados' closed-loop figures are each the median of `reps` runs (by CPU
+    # per simulated second; acados' other figures are that run's).
+    reps = 1 if args.quick else 3
 
     def closed_loop(binary):
-        argv = [binary, "closed-loop", "--reps", "1" if args.quick else "3"]
+        argv = [binary, "closed-loop", "--reps", str(reps)]
         if args.qp_solver:
             argv += ["--qp-solver", args.qp_solver]
         return json.loads(subprocess.run(argv, check=True, capture_output=True, text=True).stdout)
@@ -211,9 +214,6 @@ def run(args):
     cl = closed_loop(args.bin)
     portable = closed_loop(args.bin_portable)["runs"] if args.bin_portable else None
     ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
-    # acados' runs take the same statistic as ours: the median of `reps` runs
-    # (by CPU per simulated second; the other figures are that run's).
-    reps = 1 if args.quick else 3
 
     def acados_median(request):
         runs_ = sorted((procs["acados"].ask(request) for _ in range(reps)),

@@ -207,66 +207,65 @@ class Solver:
         return r
 
 
+class RtiTicks:
+    """RTI at every tick of a 20 s run and its bookkeeping: acados' `time_tot`, its
+    HPIPM iterations and failed statuses per tick. Starts cold from `x0`; every
+    later tick is warm-started from the previous solution shifted (`Solver.solve_at`)."""
+
+    def __init__(self, problem_like, x0, refs, build_dir):
+        self.n, self.dt = problem_like["n"], problem_like["dt"]
+        self.solver = Solver(dict(problem_like, solves=[{"x0": x0}]), "rti", build_dir,
+                             tag="closed_loop_")
+        self.refs = np.array(refs).T
+        self.times, self.qp_iter, self.fails = [], [], 0
+
+    def solve(self, k, x):
+        r = self.solver.solve_at(np.asarray(x, dtype=float), self.refs[:, k : k + self.n + 1])
+        self.fails += r["status"] not in (0, 2)
+        self.times.append(r["time_us"])
+        self.qp_iter.append(int(np.asarray(self.solver.ocp.get_stats("qp_iter")).ravel()[-1]))
+        return r
+
+    def summary(self):
+        sim_s = len(self.times) * self.dt
+        return {
+            "solver_cpu_s_per_sim_s": sum(self.times) * 1e-6 / sim_s,
+            "solves": len(self.times),
+            "solve_time_us_median": float(np.median(self.times)),
+            "qp_iterations_median": float(np.median(self.qp_iter)),
+            "qp_iterations_mean": float(np.mean(self.qp_iter)),
+            "status_failures": self.fails,
+        }
+
+
 def closed_loop(problem_like, refs, x0, build_dir):
     """Case I with RTI at every tick on exact feedback: the nominal plant, our
     planner's reference; returns acados' time_tot summed per simulated second."""
-    n = problem_like["n"]
-    problem_like = dict(problem_like, solves=[{"x0": x0}])
-    s = Solver(problem_like, "rti", build_dir, tag="closed_loop_")
+    ticks = RtiTicks(problem_like, x0, refs, build_dir)
     F = O.rk4_function(problem_like)
     x = np.array(x0, dtype=float)
-    refs = np.array(refs).T
     steps = int(round(problem_like["duration"] / problem_like["dt"]))
-    total, wall, times, sq, fails, qp_iter = 0.0, 0.0, [], 0.0, 0, []
+    wall, sq = 0.0, 0.0
     for k in range(steps):
         w0 = time.perf_counter()
-        r = s.solve_at(x, refs[:, k : k + n + 1])
+        r = ticks.solve(k, x)
         wall += time.perf_counter() - w0
-        qp_iter.append(int(np.asarray(s.ocp.get_stats("qp_iter")).ravel()[-1]))
-        fails += r["status"] not in (0, 2)
-        total += r["time_us"] * 1e-6
-        times.append(r["time_us"])
         u = np.clip(r["u"][: O.NU], -problem_like["u_max"], problem_like["u_max"])
-        e = refs[:3, k] - x[:3]
+        e = ticks.refs[:3, k] - x[:3]
         sq += float(e @ e) / 3
         x = np.asarray(F(x, u)).ravel()
-    sim_s = steps * problem_like["dt"]
-    return {
-        "solver_cpu_s_per_sim_s": total / sim_s,
-        "python_wall_s_per_sim_s": wall / sim_s,
-        "solves": steps,
-        "solve_time_us_median": float(np.median(times)),
-        "qp_iterations_mean": float(np.mean(qp_iter)),
-        "status_failures": fails,
-        "mse_position_mean": sq / steps,
-    }
+    return dict(ticks.summary(), python_wall_s_per_sim_s=wall / (steps * ticks.dt),
+                mse_position_mean=sq / steps)
 
 
 def replay_states(problem_like, refs, states, build_dir):
     """RTI at every tick from the states ETQMPC saw on quantized feedback in our
     Case I run (open loop: the plant is not driven by acados' commands), warm-started
-    from its own previous solution shifted, as in `closed_loop`: acados' solve time
-    on the same feedback as ours."""
-    n = problem_like["n"]
-    problem_like = dict(problem_like, solves=[{"x0": states[0]}])
-    s = Solver(problem_like, "rti", build_dir, tag="closed_loop_")
-    refs = np.array(refs).T
-    total, times, fails, qp_iter = 0.0, [], 0, []
+    as in `closed_loop`: acados' solve time on the same feedback as ours."""
+    ticks = RtiTicks(problem_like, states[0], refs, build_dir)
     for k, x in enumerate(states):
-        r = s.solve_at(np.array(x, dtype=float), refs[:, k : k + n + 1])
-        fails += r["status"] not in (0, 2)
-        total += r["time_us"] * 1e-6
-        times.append(r["time_us"])
-        qp_iter.append(int(np.asarray(s.ocp.get_stats("qp_iter")).ravel()[-1]))
-    sim_s = len(states) * problem_like["dt"]
-    return {
-        "solver_cpu_s_per_sim_s": total / sim_s,
-        "solves": len(states),
-        "solve_time_us_median": float(np.median(times)),
-        "qp_iterations_median": float(np.median(qp_iter)),
-        "qp_iterations_mean": float(np.mean(qp_iter)),
-        "status_failures": fails,
-    }
+        ticks.solve(k, x)
+    return ticks.summary()
 
 
 def main(build_dir, paths):

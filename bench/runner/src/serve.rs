@@ -141,9 +141,9 @@ fn serve_one(
     }))
 }
 
-/// One Case I run tick by tick, timing the controller alone.
-/// One timed closed loop; also returns the state the controller saw at every tick
-/// (quantized unless `exact`), recorded outside the timed calls.
+/// One Case I run tick by tick, timing the controller alone; also returns the
+/// state the controller saw at every tick (quantized unless `exact`), recorded
+/// outside the timed calls.
 fn timed_run(
     scenario: &Scenario,
     kind: ControllerKind,
