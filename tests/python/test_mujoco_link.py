@@ -10,7 +10,7 @@ import pytest
 
 from fmu_common import fmu_path
 from plant_mujoco.cli import main
-from plant_mujoco.controller_fmu import ControllerFmu, FmuError
+from plant_mujoco.controller_fmu import LINK_REALS, ControllerFmu, FmuError
 from plant_mujoco.hov import HovMotion
 from plant_mujoco.master import DockRunConfig, LinkConfig, dock_inputs, run_dock, summarize
 
@@ -85,6 +85,7 @@ def test_latency_reaches_the_fmu():
 # link before it starts the FMU (an error before any physics), and the FMU checks it
 # again at fmi2ExitInitializationMode; the two copies of the rules must agree, or a
 # configuration would pass one and fail the other.
+FMU_LINK_NAMES = dict(LINK_REALS, seed="link.seed")
 LINK_EDGES = [
     {}, {"loss": 1.0}, {"loss": 1.0 + 1e-9}, {"loss": -1e-9}, {"loss": math.nan},
     {"burst_length": 1.0}, {"burst_length": 0.999}, {"burst_length": 1e6}, {"burst_length": 1e6 * 1.001},
@@ -111,8 +112,10 @@ def test_link_rules_match_the_fmu(edge):
         fmu_ok = True
     except FmuError as e:
         fmu_ok = False
-        # The FMU's error names the parameter it rejected.
-        assert "link" in str(e) or "link" in ctrl.last_reason(), (str(e), ctrl.last_reason())
+        # The FMU's error names a parameter this configuration sets (the one it broke),
+        # not an internal field (before the burst fix: `p_good_to_bad`).
+        names = [f"`{FMU_LINK_NAMES[k]}`" for k in edge]
+        assert any(name in str(e) for name in names), (names, str(e))
     finally:
         ctrl.close()
     assert python_ok == fmu_ok, f"{edge}: master {'accepts' if python_ok else 'rejects'}, FMU " \
