@@ -1,6 +1,9 @@
 //! The structured (Riccati) interior-point QP solver against Clarabel on 10,000
 //! random stage-structured QPs (issue #6): N = 1..50, Jacobians near the model's,
-//! random active bounds, degenerate cases and active slacks, plus the error path.
+//! random active bounds, degenerate cases and active slacks, plus the error path;
+//! and both against the exact solution of those where only the thrust box binds
+//! (condensed, solved by an active-set method checked against its optimality
+//! conditions), which shows how far each interior point stops from it.
 
 use controller::model::{State, Uuv};
 use controller::nmpc::qp::{ClarabelQp, QpData, QpSolution, QpStatus, Velocity, VEL};
@@ -202,12 +205,58 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p) as usize]
 }
 
+/// The QP with its thrust box widened until it cannot bind.
+fn without_thrust_box(d: &QpData) -> QpData {
+    let mut wide = d.clone();
+    wide.u_ub.iter_mut().for_each(|v| v.fill(1e5));
+    wide.u_lb.iter_mut().for_each(|v| v.fill(-1e5));
+    wide
+}
+
+/// Move one random thrust bound per stage onto `at`'s thrust (the optimum of
+/// the QP without its box), only where that lies inside the box: weakly
+/// active bounds, zero multipliers, no strict complementarity.
+fn bounds_at_optimum(rng: &mut Rng, d: &mut QpData, at: &QpSolution) {
+    for k in 0..d.n {
+        let i = rng.below(6);
+        let v = at.du[k][i];
+        if v > d.u_lb[k][i] && v < d.u_ub[k][i] {
+            if rng.uniform() < 0.5 {
+                d.u_ub[k][i] = v;
+            } else {
+                d.u_lb[k][i] = v;
+            }
+        }
+    }
+}
+
+/// One Clarabel (set up on a canonical QP of its horizon, as the SQP does) and
+/// one Riccati solver per horizon, kept across cases.
+#[derive(Default)]
+struct Solvers {
+    clarabel: BTreeMap<usize, ClarabelQp>,
+    riccati: BTreeMap<usize, RiccatiQp>,
+}
+
+impl Solvers {
+    fn get(&mut self, st: &NmpcSettings, model: &Uuv) -> (&mut ClarabelQp, &mut RiccatiQp) {
+        let n = st.horizon;
+        let cl = self.clarabel.entry(n).or_insert_with(|| {
+            let mut c = ClarabelQp::new(st);
+            c.setup(&random_qp(&mut Rng(7 + n as u64), st, model, Kind::Mild))
+                .unwrap();
+            c
+        });
+        let rc = self.riccati.entry(n).or_insert_with(|| RiccatiQp::new(st));
+        (cl, rc)
+    }
+}
+
 #[test]
 fn riccati_agrees_with_clarabel_on_random_qps() {
     let model = Uuv::default();
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
-    let mut clarabel: BTreeMap<usize, ClarabelQp> = BTreeMap::new();
-    let mut riccati: BTreeMap<usize, RiccatiQp> = BTreeMap::new();
+    let mut solvers = Solvers::default();
     let count = 10_000;
     let (mut trouble_r, mut trouble_c) = (0, 0);
     let mut diffs: Vec<[f64; 4]> = Vec::with_capacity(count);
@@ -215,35 +264,15 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
         let n = 1 + rng.below(50);
         let kind = KINDS[case % KINDS.len()];
         let st = settings(n);
-        let cl = clarabel.entry(n).or_insert_with(|| {
-            let mut c = ClarabelQp::new(&st);
-            c.setup(&random_qp(&mut Rng(7 + n as u64), &st, &model, Kind::Mild))
-                .unwrap();
-            c
-        });
-        let rc = riccati.entry(n).or_insert_with(|| RiccatiQp::new(&st));
+        let (cl, rc) = solvers.get(&st, &model);
         let mut d = random_qp(&mut rng, &st, &model, kind);
         let (mut sc, mut sr) = (QpSolution::new(n), QpSolution::new(n));
         if kind == Kind::BoundAtOptimum {
-            let mut wide = d.clone();
-            wide.u_ub.iter_mut().for_each(|v| v.fill(1e5));
-            wide.u_lb.iter_mut().for_each(|v| v.fill(-1e5));
-            if !cl.solve(&wide, &mut sc).solved() {
+            if !cl.solve(&without_thrust_box(&d), &mut sc).solved() {
                 trouble_c += 1;
                 continue;
             }
-            for k in 0..n {
-                let i = rng.below(6);
-                let v = sc.du[k][i];
-                // Only where the unconstrained optimum is feasible for the box.
-                if v > d.u_lb[k][i] && v < d.u_ub[k][i] {
-                    if rng.uniform() < 0.5 {
-                        d.u_ub[k][i] = v;
-                    } else {
-                        d.u_lb[k][i] = v;
-                    }
-                }
-            }
+            bounds_at_optimum(&mut rng, &mut d, &sc);
         }
         let oc = cl.solve(&d, &mut sc);
         let or = rc.solve(&d, &mut sr);
@@ -300,11 +329,13 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     assert!(diffs.len() >= count * 9 / 10);
     // The solutions: states (m, rad, m/s) and slacks relative to max(1, size),
     // thrust through B (its effect on the next state) likewise, thrust over its
-    // bound. Most QPs agree to 1e-6; the tail is the QPs' own conditioning:
-    // R = 1e-4 against P up to 1e7 leaves directions (the allocation's null
-    // space, stages between saturated thrusters) along which the objective
-    // changes by 1e-10 relative over newtons, and there both interior points,
-    // Clarabel included, stop within their tolerance of different points.
+    // bound. Most QPs agree to 1e-6. The tail is not the weights (with every
+    // inequality removed both solvers match the exact LQR solution to 1e-10):
+    // it is the active constraints, near which an interior point fixes its
+    // primal point only to about the square root of its gap tolerance where
+    // complementarity is weak, and Clarabel's share of it is the larger one
+    // (`riccati_matches_the_exact_solution_of_box_qps` measures both against
+    // the exact solution: Clarabel p99 2e-5 from it on mild QPs, ours 7e-7).
     assert!(percentile(&mut ex, 0.5) < 1e-6 && percentile(&mut eb, 0.5) < 1e-6);
     assert!(percentile(&mut ex, 0.99) < 1e-4 && percentile(&mut eb, 0.99) < 1e-4);
     assert!(percentile(&mut eu, 0.5) < 1e-5);
@@ -424,4 +455,266 @@ fn non_finite_data_is_reported() {
     d.u_lb[1][3] = d.u_ub[1][3] - 1.0;
     d.rate[0] = 1e-3;
     assert_eq!(rc.solve(&d, &mut sol).status, QpStatus::Unsupported);
+}
+
+/// Exact solution of the QP without its velocity box and terminal cone (see
+/// [`box_only`]), the thrust box kept: condensed onto the thrust (the QP is
+/// strictly convex there, R > 0) and solved by a primal-dual active-set method
+/// (Hintermueller's, dense Cholesky on the free thrusts) started from the
+/// active set of `guess`, until the box QP's optimality conditions hold to
+/// rounding; `None` if they do not within 100 sets. Independent of both
+/// solvers under test: only the guess comes from one, and it is checked.
+fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
+    use nalgebra::{DMatrix, DVector};
+    let n = d.n;
+    let nu = 6 * n;
+    // x_k = f_k + G_k u (u in newtons)
+    let mut f = vec![d.dx0];
+    let mut g = vec![DMatrix::<f64>::zeros(8, nu)];
+    for k in 0..n {
+        let ak = DMatrix::from_column_slice(8, 8, d.a[k].as_slice());
+        let mut gk = &ak * &g[k];
+        gk.view_mut((0, 6 * k), (8, 6))
+            .copy_from(&DMatrix::from_column_slice(8, 6, d.b[k].as_slice()));
+        f.push(d.a[k] * f[k] + d.c[k]);
+        g.push(gk);
+    }
+    let mut h = DMatrix::<f64>::zeros(nu, nu);
+    let mut q = DVector::<f64>::zeros(nu);
+    for k in 0..=n {
+        let qg = DMatrix::from_fn(8, nu, |i, j| d.q_diag[k][i] * g[k][(i, j)]);
+        h += g[k].transpose() * qg;
+        let lin = d.q_diag[k].component_mul(&f[k]) + d.q_lin[k];
+        q += g[k].transpose() * DVector::from_column_slice(lin.as_slice());
+    }
+    let (mut lb, mut ub) = (DVector::zeros(nu), DVector::zeros(nu));
+    for k in 0..n {
+        for i in 0..6 {
+            h[(6 * k + i, 6 * k + i)] += d.r_diag[k][i];
+            q[6 * k + i] += d.r_lin[k][i];
+            lb[6 * k + i] = d.u_lb[k][i];
+            ub[6 * k + i] = d.u_ub[k][i];
+        }
+    }
+    // 0: free, 1: at the upper bound, -1: at the lower bound.
+    let mut set: Vec<i8> = (0..nu)
+        .map(|i| {
+            let v = guess.du[i / 6][i % 6];
+            if v >= ub[i] - 1e-6 * U_MAX {
+                1
+            } else if v <= lb[i] + 1e-6 * U_MAX {
+                -1
+            } else {
+                0
+            }
+        })
+        .collect();
+    let mut u = DVector::zeros(nu);
+    let mut done = false;
+    for _ in 0..100 {
+        let free: Vec<usize> = (0..nu).filter(|&i| set[i] == 0).collect();
+        for i in 0..nu {
+            u[i] = match set[i] {
+                1 => ub[i],
+                -1 => lb[i],
+                _ => 0.0,
+            };
+        }
+        if !free.is_empty() {
+            let hf = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
+            let hu = &h * &u;
+            let rhs = DVector::from_fn(free.len(), |a, _| -(q[free[a]] + hu[free[a]]));
+            let uf = hf.cholesky()?.solve(&rhs);
+            for (a, &i) in free.iter().enumerate() {
+                u[i] = uf[a];
+            }
+        }
+        // Multipliers of the bounds: grad + lambda = 0 (lambda > 0 pushes down).
+        let lambda = -(&h * &u + &q);
+        // Optimal to rounding: free thrusts inside the box, bound multipliers of
+        // the right sign (weakly active bounds, lambda ~ 0, would otherwise flip
+        // between free and active on rounding and never repeat a set).
+        let (tol_u, tol_l) = (1e-10 * U_MAX, 1e-10 * (1.0 + q.amax()));
+        let optimal = (0..nu).all(|i| match set[i] {
+            1 => lambda[i] >= -tol_l,
+            -1 => lambda[i] <= tol_l,
+            _ => u[i] <= ub[i] + tol_u && u[i] >= lb[i] - tol_u,
+        });
+        if optimal {
+            done = true;
+            break;
+        }
+        let next: Vec<i8> = (0..nu)
+            .map(|i| {
+                let c = h[(i, i)];
+                if lambda[i] + c * (u[i] - ub[i]) > 0.0 {
+                    1
+                } else if lambda[i] + c * (u[i] - lb[i]) < 0.0 {
+                    -1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        if next == set {
+            break;
+        }
+        set = next;
+    }
+    if !done {
+        return None;
+    }
+    let mut s = QpSolution::new(n);
+    for k in 0..n {
+        s.du[k] = Thrust::from_column_slice(&u.as_slice()[6 * k..6 * k + 6]);
+    }
+    for k in 0..=n {
+        let x = DVector::from_column_slice(f[k].as_slice()) + &g[k] * &u;
+        s.dx[k] = State::from_column_slice(x.as_slice());
+    }
+    Some(s)
+}
+
+/// The random QP of `kind` with the velocity box and the terminal cone widened
+/// until they cannot bind (their slacks stay zero), so that only the thrust box
+/// constrains it and [`exact_box_qp`] solves it exactly.
+fn box_only(mut d: QpData) -> QpData {
+    d.term_radius = 1e4;
+    d.v_ub.iter_mut().for_each(|v| v.fill(1e4));
+    d.v_lb.iter_mut().for_each(|v| v.fill(-1e4));
+    d
+}
+
+/// [`differences`] of the Riccati and of the Clarabel solution from another.
+type Pair = ([f64; 4], [f64; 4]);
+
+/// Against the exact solution: where the solution is determined to 1e-6 the
+/// Riccati solver finds it to 1e-6, and it is at least as close to it as
+/// Clarabel is. Clarabel's own distance from the exact solution is measured
+/// too, because it is what limits the comparison with Clarabel above.
+#[test]
+fn riccati_matches_the_exact_solution_of_box_qps() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut solvers = Solvers::default();
+    // Per kind: (ours, Clarabel) differences from the exact solution.
+    let mut diffs: BTreeMap<usize, Vec<Pair>> = BTreeMap::new();
+    let kinds = [
+        Kind::Mild,
+        Kind::Saturated,
+        Kind::DegenerateB,
+        Kind::BoundAtOptimum,
+    ];
+    let count = 1600;
+    let mut lqr_worst = 0.0_f64;
+    for case in 0..count {
+        let n = 1 + rng.below(50);
+        let kind = kinds[case % kinds.len()];
+        let st = settings(n);
+        let (cl, rc) = solvers.get(&st, &model);
+        let mut d = box_only(random_qp(&mut rng, &st, &model, kind));
+        let (mut sc, mut sr) = (QpSolution::new(n), QpSolution::new(n));
+        if kind == Kind::BoundAtOptimum {
+            // Bounds exactly at the unconstrained optimum, from the exact solver.
+            let wide = without_thrust_box(&d);
+            let free = exact_box_qp(&wide, &QpSolution::new(n)).expect("unconstrained LQR");
+            // With nothing binding the QP is an LQR, and the interior point's
+            // answer is the exact one to rounding (measured: at most 5e-11).
+            assert!(rc.solve(&wide, &mut sr).solved());
+            let e = differences(&wide, &sr, &free);
+            lqr_worst = lqr_worst.max(e[0]).max(e[1]).max(e[2]);
+            assert!(
+                e[0] < 1e-9 && e[1] < 1e-9 && e[2] < 1e-9,
+                "case {case}: LQR {e:?}"
+            );
+            bounds_at_optimum(&mut rng, &mut d, &free);
+        }
+        let (oc, or) = (cl.solve(&d, &mut sc), rc.solve(&d, &mut sr));
+        assert!(or.solved() && oc.solved(), "case {case}: {or:?} {oc:?}");
+        // Started from Clarabel's active set, then from ours; either way the
+        // result is checked against the optimality conditions, not trusted.
+        let exact = exact_box_qp(&d, &sc)
+            .or_else(|| exact_box_qp(&d, &sr))
+            .unwrap_or_else(|| panic!("case {case}: no exact solution"));
+        assert!(
+            viol(&d, &exact) < 1e-9,
+            "case {case}: exact point infeasible"
+        );
+        diffs
+            .entry(case % kinds.len())
+            .or_default()
+            .push((differences(&d, &sr, &exact), differences(&d, &sc, &exact)));
+    }
+    eprintln!("LQR: worst {lqr_worst:.1e}");
+    let pct = |v: &[Pair], clarabel: bool, metric: usize, p: f64| {
+        let mut x: Vec<f64> = v
+            .iter()
+            .map(|(o, c)| if clarabel { c[metric] } else { o[metric] })
+            .collect();
+        percentile(&mut x, p)
+    };
+    for (i, v) in &diffs {
+        for (m, name) in ["states", "B du", "du / u_max"].iter().enumerate() {
+            eprintln!(
+                "{:?} {name}: Riccati p50 {:.1e} p90 {:.1e} p99 {:.1e} | Clarabel p50 {:.1e} p90 {:.1e} p99 {:.1e}",
+                kinds[*i],
+                pct(v, false, m, 0.5),
+                pct(v, false, m, 0.9),
+                pct(v, false, m, 0.99),
+                pct(v, true, m, 0.5),
+                pct(v, true, m, 0.9),
+                pct(v, true, m, 0.99)
+            );
+        }
+    }
+    // Random bounds (strict complementarity almost surely): states and thrust
+    // through B within 1e-6 of the exact solution in 90 % of the QPs (measured:
+    // 95.6 %; p99 7e-7 mild, 3e-7 degenerate B, 1e-4 saturated, where ~150
+    // bounds are active and some nearly weakly, and where Clarabel's p90 and
+    // p99 are as far), every one within 1e-3 (measured 2e-4).
+    // A wrong sign, a dropped bound or a wrong gradient moves the solution by
+    // far more than 1e-3.
+    let strict: Vec<_> = diffs
+        .iter()
+        .filter(|(i, _)| kinds[**i] != Kind::BoundAtOptimum)
+        .flat_map(|(_, v)| v.iter().copied())
+        .collect();
+    let close = strict
+        .iter()
+        .filter(|(o, _)| o[0] < 1e-6 && o[1] < 1e-6)
+        .count();
+    let worst = strict
+        .iter()
+        .fold(0.0_f64, |m, (o, _)| m.max(o[0]).max(o[1]));
+    eprintln!(
+        "within 1e-6: {close} of {}; worst {worst:.1e}",
+        strict.len()
+    );
+    assert!(
+        close * 10 >= strict.len() * 9,
+        "{close} of {}",
+        strict.len()
+    );
+    assert!(strict.iter().all(|(o, _)| o[0] < 1e-3 && o[1] < 1e-3));
+    // Thrust itself (over u_max): median 1e-6 (measured 2e-8 saturated, 1e-11
+    // otherwise); its tail is larger because the allocation's null space has
+    // curvature 2 dt R only.
+    assert!(pct(&strict, false, 2, 0.5) < 1e-6);
+    for (i, v) in &diffs {
+        // At least as close to the exact solution as Clarabel (p90 of the
+        // state error, within a factor of 1.5 or 1e-6; measured: ours 3e-8 vs
+        // 8e-7 mild, 1.6e-6 vs 1.8e-6 saturated, 1e-9 vs 6e-8 degenerate B,
+        // 1e-5 vs 9e-5 weakly active).
+        let (ours, theirs) = (pct(v, false, 0, 0.9), pct(v, true, 0, 0.9));
+        assert!(
+            ours <= (1.5 * theirs).max(1e-6),
+            "{:?}: p90 {ours:.1e} vs Clarabel {theirs:.1e}",
+            kinds[*i]
+        );
+    }
+    // Weakly active bounds (zero multipliers): no strict complementarity, so an
+    // interior point's primal point converges like the square root of the gap
+    // only; at this tolerance 1e-5 (measured median 4e-6; Clarabel 7e-5).
+    let weak = &diffs[&3];
+    assert!(pct(weak, false, 0, 0.5) < 1e-5 && pct(weak, false, 1, 0.5) < 1e-5);
 }
