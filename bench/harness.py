@@ -205,14 +205,17 @@ def run(args):
     # per simulated second; acados' other figures are that run's).
     reps = 1 if args.quick else 3
 
-    def closed_loop(binary):
-        argv = [binary, "closed-loop", "--reps", str(reps)]
+    def closed_loop(binary, extra=(), n_reps=reps):
+        argv = [binary, "closed-loop", "--reps", str(n_reps), *extra]
         if args.qp_solver:
             argv += ["--qp-solver", args.qp_solver]
         return json.loads(subprocess.run(argv, check=True, capture_output=True, text=True).stdout)
 
     cl = closed_loop(args.bin)
     portable = closed_loop(args.bin_portable)["runs"] if args.bin_portable else None
+    # The p99 target at N = 100 with the constraints the closed loop activates
+    # (the replay above activates none): Case I run at N = 100, wall time per solve.
+    long_horizon = None if args.quick else closed_loop(args.bin, ["--horizon", "100"], 1)["runs"]
     ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
 
     def acados_median(request):
@@ -248,6 +251,8 @@ def run(args):
     summary = {
         "solve_time_us": results,
         "closed_loop_cpu_s_per_sim_s": closed,
+        "closed_loop_horizon": cl["horizon"],
+        "closed_loop_n100": long_horizon,
         "closed_loop_detail": {"ours": runs, "ours_portable": portable,
                                "acados_rti_every_step": ac,
                                "acados_rti_on_quantized_states": acq},
@@ -323,6 +328,16 @@ def print_table(s, horizons):
         if e:
             print(f"  ETQMPC whole 20 s run ({key}): {e['whole_run_wall_s']:.3f} s = "
                   f"{e['realtime_factor']:.0f}x real time")
+    for title, block in ((f"Case I (N = {s.get('closed_loop_horizon')})",
+                          s["closed_loop_detail"]["ours"]),
+                         ("Case I at N = 100", s.get("closed_loop_n100"))):
+        if not block:
+            continue
+        print(f"\n{title}: wall time per solve, us (median / p99 / max, solves over 2 ms)")
+        for k, v in block.items():
+            p = v["solve_us"]
+            print(f"  {k:14} {p['median']:>8.0f} / {p['p99']:>7.0f} / {p['max']:>7.0f}"
+                  f"  {p['over_2ms']:>4} of {v['solves']}")
     if s["inner_us"]:
         print("\nInner pieces (median us):", json.dumps(s["inner_us"].get("median_us", s["inner_us"])))
 

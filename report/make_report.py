@@ -461,6 +461,16 @@ def bench_section(rep: Report, bench_path: Path) -> None:
     if cl:
         rep.p("Closed loop, Case I, controller CPU seconds per simulated second:")
         rep.body.append(table(["controller", "CPU s / sim s"], [[k, v] for k, v in cl.items()]))
+    # Wall time of each solve in closed loop: what has to fit the 10 ms period.
+    for title, runs in ((f"Case I (N = {b.get('closed_loop_horizon', '?')})",
+                         (b.get("closed_loop_detail") or {}).get("ours")),
+                        ("Case I at N = 100", b.get("closed_loop_n100"))):
+        rows = [[k, v["solve_us"]["median"] / 1e3, v["solve_us"]["p99"] / 1e3,
+                 v["solve_us"]["max"] / 1e3, f"{v['solve_us']['over_2ms']} of {v['solves']}"]
+                for k, v in (runs or {}).items() if "solve_us" in v]
+        if rows:
+            rep.p(f"{title}: wall time of each solve in closed loop, ms:")
+            rep.body.append(table(["run", "median", "p99", "max", "over 2 ms"], rows))
 
 
 def reliability_section(rep: Report, path: Path) -> None:

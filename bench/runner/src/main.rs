@@ -13,10 +13,11 @@
 //!     iterations and the plan of each of the solves start..start+c of the replay
 //!     (start = 0 starts a fresh, cold solver; otherwise it warm-starts from its own
 //!     previous plan shifted by one tick).
-//! etqmpc-bench closed-loop [--reps R] [--qp-solver NAME]
+//! etqmpc-bench closed-loop [--reps R] [--qp-solver NAME] [--horizon N]
 //!     Case I, 20 s: controller CPU seconds per simulated second (thread CPU time around
 //!     each controller tick) for ETQMPC and periodic MPC, quantized and exact feedback,
-//!     the whole-run time, and the reference the peers' closed loop follows.
+//!     the wall time of each solve (median, p99, max), the whole-run time, and the
+//!     reference the peers' closed loop follows; `--horizon` replaces Case I's N.
 //! ```
 
 mod cpu;

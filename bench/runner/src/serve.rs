@@ -183,6 +183,9 @@ fn timed_run(
     let sim_s = steps as f64 * dt;
     let stats = ctrl.stats();
     let solve_s = stats.solve_time_total_us * 1e-6;
+    let mut per_solve = stats.solve_time_us.clone();
+    per_solve.sort_by(f64::total_cmp);
+    let at = |p: f64| per_solve[((per_solve.len() - 1) as f64 * p) as usize];
     let row = json!({
         "controller_cpu_s_per_sim_s": ctrl_cpu / sim_s,
         "controller_wall_s_per_sim_s": ctrl_wall / sim_s,
@@ -195,6 +198,13 @@ fn timed_run(
         "terminal_slack_active": stats.terminal_slack_active,
         "solver_failures": stats.solver_failures,
         "mse_position_mean": sq / steps as f64,
+        // Wall time of each solve: what has to fit the 10 ms period.
+        "solve_us": {
+            "median": at(0.5),
+            "p99": at(0.99),
+            "max": at(1.0),
+            "over_2ms": per_solve.iter().filter(|us| **us > 2000.0).count(),
+        },
     });
     Ok((row, seen))
 }
@@ -206,12 +216,29 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     let reps: usize = args.get("reps", 3)?;
-    let qp_solver = args.string("qp-solver");
+    let mut overrides = Vec::new();
+    if let Some(q) = args.string("qp-solver") {
+        overrides.push(("qp_solver", json!(q)));
+    }
+    if let Some(n) = args.string("horizon") {
+        let n: usize = n
+            .parse()
+            .map_err(|_| format!("--horizon: cannot parse `{n}`"))?;
+        overrides.push(("horizon", json!(n)));
+    }
     let mut scenario = Scenario::case(1).map_err(|e| e.to_string())?;
-    if let Some(q) = &qp_solver {
+    if !overrides.is_empty() {
+        // On Case I's own settings (not the defaults): only the named fields change.
         let mut v = serde_json::to_value(&scenario.controller.nmpc).map_err(|e| e.to_string())?;
-        v["qp_solver"] = json!(q);
+        for (key, value) in overrides {
+            v[key] = value;
+        }
         scenario.controller.nmpc = serde_json::from_value(v).map_err(|e| e.to_string())?;
+        scenario
+            .controller
+            .nmpc
+            .validate()
+            .map_err(|e| e.to_string())?;
     }
     let mut rows = serde_json::Map::new();
     let mut quantized_states = Vec::new();
