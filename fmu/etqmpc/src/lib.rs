@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 mod params;
-use params::{fmu_name, Params};
+use params::{describe, Params};
 
 pub(crate) use controller::model::STATE_NAMES;
 use controller::model::STATE_UNITS;
@@ -137,7 +137,7 @@ impl Run {
         };
         let mut ctrl =
             DockingController::new(kind, &settings, &uuv0, &dock).map_err(|e| match e {
-                Error::Config(c) => format!("{} ({}): {}", fmu_name(&c.field), c.field, c.message),
+                Error::Config(c) => describe(&c.field, &c.message),
                 Error::Infeasible(m) => format!(
                     "no docking reference within Td = {} s from the inputs at initialization: {m}",
                     params.td

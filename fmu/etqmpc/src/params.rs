@@ -98,14 +98,8 @@ impl LinkParams {
             compensate_latency: self.compensate_latency,
             ..LinkSettings::default()
         };
-        s.validate().map_err(|e| {
-            format!(
-                "{} (link.{}): {}",
-                fmu_name(&format!("link.{}", e.field)),
-                e.field,
-                e.message
-            )
-        })?;
+        s.validate()
+            .map_err(|e| describe(&format!("link.{}", e.field), &e.message))?;
         Ok((!s.is_ideal()).then_some(s))
     }
 }
@@ -126,6 +120,18 @@ impl Default for Params {
             quant_frame: 0,
             link: LinkParams::default(),
         }
+    }
+}
+
+/// An error in a [`ControllerSettings`] field as the FMU user sees it: the FMU
+/// name, then the settings key where that differs from it (`parameter `N`
+/// (nmpc.horizon)`, but not `parameter `link.latency` (link.latency)`).
+pub(crate) fn describe(field: &str, message: &str) -> String {
+    let name = fmu_name(field);
+    if name.contains(&format!("`{field}`")) {
+        format!("{name}: {message}")
+    } else {
+        format!("{name} ({field}): {message}")
     }
 }
 
@@ -190,8 +196,7 @@ impl Params {
         s.feedback.quantizer.delta = self.quant_delta;
         s.feedback.quantize = self.quantize;
         s.feedback.frame = frame;
-        s.validate()
-            .map_err(|e| format!("{} ({}): {}", fmu_name(&e.field), e.field, e.message))?;
+        s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))
     }
 }
@@ -262,5 +267,15 @@ mod tests {
         assert_eq!(fmu_name("dock.pose0[0]"), "input `hov.x`");
         assert_eq!(fmu_name("nmpc.horizon"), "parameter `N`");
         assert_eq!(fmu_name("nmpc.q[2]"), "setting `nmpc.q[2]`");
+        // The settings key only where the FMU name does not already say it.
+        assert_eq!(
+            describe("nmpc.horizon", "too long"),
+            "parameter `N` (nmpc.horizon): too long"
+        );
+        assert_eq!(
+            describe("link.latency", "negative"),
+            "parameter `link.latency`: negative"
+        );
+        assert_eq!(describe("nmpc.q[2]", "bad"), "setting `nmpc.q[2]`: bad");
     }
 }
