@@ -216,6 +216,15 @@ def run(args):
     # The p99 target at N = 100 with the constraints the closed loop activates
     # (the replay above activates none): Case I run at N = 100, wall time per solve.
     long_horizon = None if args.quick else closed_loop(args.bin, ["--horizon", "100"], 1)["runs"]
+    # The same runs with the other value of `nmpc.qp_active_set` (the active-set
+    # Newton for the QPs after the first of a solve), to show what it changes.
+    other_as = not cl["nmpc_settings"].get("qp_active_set", False)
+    flag = ["--qp-active-set", str(other_as).lower()]
+    other_active_set = None if args.quick else {
+        "qp_active_set": other_as,
+        "runs": closed_loop(args.bin, flag)["runs"],
+        "runs_n100": closed_loop(args.bin, flag + ["--horizon", "100"], 1)["runs"],
+    }
     ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
 
     def acados_median(request):
@@ -253,6 +262,7 @@ def run(args):
         "closed_loop_cpu_s_per_sim_s": closed,
         "closed_loop_horizon": cl["horizon"],
         "closed_loop_n100": long_horizon,
+        "closed_loop_other_qp_active_set": other_active_set,
         "closed_loop_detail": {"ours": runs, "ours_portable": portable,
                                "acados_rti_every_step": ac,
                                "acados_rti_on_quantized_states": acq},
@@ -328,9 +338,25 @@ def print_table(s, horizons):
         if e:
             print(f"  ETQMPC whole 20 s run ({key}): {e['whole_run_wall_s']:.3f} s = "
                   f"{e['realtime_factor']:.0f}x real time")
+    other = s.get("closed_loop_other_qp_active_set") or {}
+    if other:
+        print(f"\nWith nmpc.qp_active_set = {str(other['qp_active_set']).lower()} instead:"
+              " controller CPU s per simulated s")
+        for k, v in other["runs"].items():
+            base = s["closed_loop_detail"]["ours"][k]["controller_cpu_s_per_sim_s"]
+            print(f"  {k:14} {v['controller_cpu_s_per_sim_s']:.4f} ({v['controller_cpu_s_per_sim_s'] / base:.2f}"
+                  f" of the default; {v['solves']} solves, MSE {v['mse_position_mean']:.2e})")
+        print(f"  etqmpc / acados_rti_every_step = "
+              f"{other['runs']['etqmpc']['controller_cpu_s_per_sim_s'] / c['acados_rti_every_step']:.2f},"
+              f" / acados_rti_on_quantized_states = "
+              f"{other['runs']['etqmpc']['controller_cpu_s_per_sim_s'] / c['acados_rti_on_quantized_states']:.2f};"
+              f" whole run {other['runs']['etqmpc']['realtime_factor']:.0f}x real time")
+    q_as = f"qp_active_set = {str(other.get('qp_active_set')).lower()}"
     for title, block in ((f"Case I (N = {s.get('closed_loop_horizon')})",
                           s["closed_loop_detail"]["ours"]),
-                         ("Case I at N = 100", s.get("closed_loop_n100"))):
+                         ("Case I at N = 100", s.get("closed_loop_n100")),
+                         (f"Case I, {q_as}", other.get("runs")),
+                         (f"Case I at N = 100, {q_as}", other.get("runs_n100"))):
         if not block:
             continue
         print(f"\n{title}: wall time per solve, us (median / p99 / max, solves over 2 ms)")

@@ -1,5 +1,6 @@
 //! The hot path allocates nothing (issue #6): a counting global allocator
-//! around full `Nmpc::solve` calls on the Riccati path after a warm-up solve.
+//! around full `Nmpc::solve` calls on the Riccati path after a warm-up solve,
+//! with and without the active-set Newton.
 
 use controller::nmpc::{Nmpc, NmpcSettings, QpSolverKind};
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
@@ -43,13 +44,24 @@ fn riccati_sqp_solve_allocates_nothing() {
         &DockMotion::default(),
     )
     .unwrap();
-    for (horizon, rti) in [(5, false), (20, false), (100, false), (20, true)] {
+    let cases = [
+        (5, false, false),
+        (20, false, false),
+        (100, false, false),
+        (20, true, false),
+        (5, false, true),
+        (20, false, true),
+        (100, false, true),
+    ];
+    for (horizon, rti, qp_active_set) in cases {
         let settings = NmpcSettings {
             horizon,
             rti,
             qp_solver: QpSolverKind::Riccati,
+            qp_active_set,
             ..Default::default()
         };
+        let mut by_active_set = 0;
         let mut nmpc = Nmpc::new(settings, Uuv::default()).unwrap();
         let mut u = Thrust::zeros();
         for tick in 0..30 {
@@ -78,7 +90,14 @@ fn riccati_sqp_solve_allocates_nothing() {
                 info.qp_fallbacks, 0,
                 "a fallback would allocate in Clarabel"
             );
+            by_active_set += info.qp_active_set;
             u = nmpc.planned_thrust()[0];
         }
+        // The active-set path is the one measured where it is on.
+        assert_eq!(
+            by_active_set > 0,
+            qp_active_set,
+            "N = {horizon}: {by_active_set}"
+        );
     }
 }

@@ -8,8 +8,13 @@ use controller::scenario::{Run, Scenario};
 use controller::{State, Thrust, Uuv};
 
 fn run(kind: ControllerKind, exact: bool, solver: QpSolverKind) -> Run {
+    run_with(kind, exact, solver, false)
+}
+
+fn run_with(kind: ControllerKind, exact: bool, solver: QpSolverKind, active_set: bool) -> Run {
     let mut s = Scenario::case(1).unwrap();
     s.controller.nmpc.qp_solver = solver;
+    s.controller.nmpc.qp_active_set = active_set;
     s.run(kind, exact).unwrap()
 }
 
@@ -76,17 +81,20 @@ fn same_sqp_solutions_at_fixed_states() {
 /// depending on where the first decision flips; a broken path misses by orders).
 #[test]
 fn case_one_on_both_paths() {
-    let r = run(ControllerKind::Mpc, true, QpSolverKind::Riccati);
     let c = run(ControllerKind::Mpc, true, QpSolverKind::Clarabel);
-    let dx = (final_state(&r) - final_state(&c)).amax();
-    let dmse = (r.metrics.mse_position_mean - c.metrics.mse_position_mean).abs();
-    eprintln!("exact MPC: final state {dx:.2e}, position MSE {dmse:.2e}");
-    assert!(dx < 1e-6, "final state differs by {dx:.2e}");
-    assert!(
-        dmse < 1e-6 * c.metrics.mse_position_mean.max(1e-6),
-        "{dmse:.2e}"
-    );
-    assert_eq!(r.metrics.solver_failures, 0);
+    // The Riccati path with and without the active-set Newton.
+    for active_set in [false, true] {
+        let r = run_with(ControllerKind::Mpc, true, QpSolverKind::Riccati, active_set);
+        let dx = (final_state(&r) - final_state(&c)).amax();
+        let dmse = (r.metrics.mse_position_mean - c.metrics.mse_position_mean).abs();
+        eprintln!("exact MPC (active set {active_set}): final state {dx:.2e}, MSE {dmse:.2e}");
+        assert!(dx < 1e-6, "final state differs by {dx:.2e}");
+        assert!(
+            dmse < 1e-6 * c.metrics.mse_position_mean.max(1e-6),
+            "{dmse:.2e}"
+        );
+        assert_eq!(r.metrics.solver_failures, 0);
+    }
 
     for kind in [ControllerKind::Etqmpc, ControllerKind::Mpc] {
         let r = run(kind, false, QpSolverKind::Riccati);

@@ -341,6 +341,29 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     assert!(percentile(&mut eu, 0.5) < 1e-5);
 }
 
+/// The rules of the cold comparison above for a solution `sol` of `d` (with
+/// status `status`) against Clarabel's `clarabel`: feasible to the primal
+/// tolerance, and no worse than Clarabel beyond the relative gap tolerance
+/// (1e-9; 1e-7 almost solved).
+fn as_good_as_clarabel(
+    d: &QpData,
+    sol: &QpSolution,
+    status: QpStatus,
+    clarabel: &QpSolution,
+    what: &str,
+) {
+    let (j, jc) = (d.objective(sol), d.objective(clarabel));
+    assert!(
+        j - jc <= gap_bound(status) * jc.abs().max(1.0),
+        "{what}: objective {j} vs Clarabel {jc}"
+    );
+    assert!(
+        viol(d, sol) < viol_bound(status),
+        "{what}: violation {:.1e} ({status:?})",
+        viol(d, sol)
+    );
+}
+
 /// The QP of the next SQP iteration after taking the full step `sol` of `d`
 /// (same Jacobians, defects shrunk a hundredfold, bounds and gradients moved to
 /// the new linearisation point): what `solve_warm` is called on.
@@ -401,18 +424,12 @@ fn warm_start_solves_the_next_sqp_qp() {
             ow.solved(),
             "case {case} N = {n} {kind:?}: warm start {ow:?}"
         );
-        // The same rule as the cold comparison above: no worse than Clarabel
-        // beyond the relative gap tolerance (1e-9; 1e-7 almost solved).
-        let (jw, jc) = (e.objective(&sw), e.objective(&sc));
-        assert!(
-            jw - jc <= gap_bound(ow.status) * jc.abs().max(1.0),
-            "case {case} N = {n} {kind:?}: warm objective {jw} vs Clarabel {jc}"
-        );
-        assert!(
-            viol(&e, &sw) < viol_bound(ow.status),
-            "case {case}: violation {:.1e} {ow:?} cold {:.1e} {ok:?}",
-            viol(&e, &sw),
-            viol(&e, &sk)
+        as_good_as_clarabel(
+            &e,
+            &sw,
+            ow.status,
+            &sc,
+            &format!("case {case} N = {n} {kind:?}"),
         );
         warm_its += u64::from(ow.iterations);
         cold_its += u64::from(ok.iterations);
@@ -433,6 +450,84 @@ fn warm_start_solves_the_next_sqp_qp() {
         warm_its * 10 < cold_its * 9,
         "warm {warm_its} vs cold {cold_its} iterations"
     );
+}
+
+/// The active-set Newton (`qp_active_set`) on the next SQP iteration's QP:
+/// where it answers, the answer is as good as Clarabel's (objective and
+/// feasibility, the rules above), and on the QPs where only the thrust box
+/// binds it is the exact solution.
+#[test]
+fn active_set_solves_the_next_sqp_qp() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x5851_f42d_4c95_7f2d);
+    let (mut compared, mut by_newton, mut exact_checked) = (0, 0, 0);
+    let mut worst_exact = 0.0_f64;
+    for case in 0..1000 {
+        let n = 1 + rng.below(50);
+        let kind = KINDS[case % KINDS.len()];
+        let st = NmpcSettings {
+            qp_active_set: true,
+            ..settings(n)
+        };
+        let only_thrust = case % 2 == 0 && kind != Kind::BoxViolated;
+        let d = random_qp(&mut rng, &st, &model, kind);
+        let d = if only_thrust { box_only(d) } else { d };
+        let mut rc = RiccatiQp::new(&st);
+        let mut cl = ClarabelQp::new(&st);
+        cl.setup(&d).unwrap();
+        let (mut s1, mut sa, mut sc) = (QpSolution::new(n), QpSolution::new(n), QpSolution::new(n));
+        if !rc.solve(&d, &mut s1).solved() {
+            continue;
+        }
+        let mut e = next_sqp_qp(&d, &s1);
+        if case % 3 == 1 {
+            // A QP farther from the last one: the targets moved by up to 2 cm
+            // (or rad, m/s) at every stage, so the last active set is partly
+            // wrong and has to be corrected (or the interior point takes over).
+            for k in 0..=n {
+                let shift = State::from_fn(|_, _| rng.sym(0.02));
+                e.q_lin[k] -= e.q_diag[k].component_mul(&shift);
+            }
+        }
+        let before = rc.active_set_solves();
+        let oa = rc.solve_warm(&e, &mut sa);
+        let oc = cl.solve(&e, &mut sc);
+        if !(oa.solved() && oc.solved()) {
+            continue;
+        }
+        compared += 1;
+        as_good_as_clarabel(
+            &e,
+            &sa,
+            oa.status,
+            &sc,
+            &format!("case {case} N = {n} {kind:?}"),
+        );
+        if rc.active_set_solves() == before {
+            continue;
+        }
+        by_newton += 1;
+        if only_thrust {
+            let exact = exact_box_qp(&e, &sa)
+                .or_else(|| exact_box_qp(&e, &sc))
+                .unwrap_or_else(|| panic!("case {case}: no exact solution"));
+            let df = differences(&e, &sa, &exact);
+            worst_exact = worst_exact.max(df[0]).max(df[1]);
+            exact_checked += 1;
+        }
+    }
+    eprintln!(
+        "{compared} compared, {by_newton} by the active-set Newton; {exact_checked} against \
+         the exact solution, worst {worst_exact:.1e}"
+    );
+    // Measured: 986 compared, 423 by the Newton (the others hold an active
+    // velocity row or the cone on its boundary, which it leaves to the interior
+    // point, or their set did not settle), 383 of them exact to 1e-12. 1e-9 is
+    // rounding with room: a wrong multiplier sign or a dropped bound is off by
+    // the bound's effect, 1e-3 and more (checked: with wrong-signed upper bounds
+    // kept held the objective check above fails at once).
+    assert!(by_newton >= 350, "{by_newton} by the active-set Newton");
+    assert!(exact_checked >= 300 && worst_exact < 1e-9);
 }
 
 /// Non-finite data is an error for both, never a NaN plan.

@@ -220,6 +220,12 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     if let Some(q) = args.string("qp-solver") {
         overrides.push(("qp_solver", json!(q)));
     }
+    if let Some(on) = args.string("qp-active-set") {
+        let on: bool = on
+            .parse()
+            .map_err(|_| format!("--qp-active-set: true or false, got `{on}`"))?;
+        overrides.push(("qp_active_set", json!(on)));
+    }
     if let Some(n) = args.string("horizon") {
         let n: usize = n
             .parse()

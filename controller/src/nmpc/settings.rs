@@ -75,6 +75,12 @@ pub struct NmpcSettings {
     /// QP solver: `"riccati"` (default; falls back to Clarabel when it reports
     /// trouble) or `"clarabel"`. The Riccati solver needs `s = 0`.
     pub qp_solver: QpSolverKind,
+    /// Riccati solver only: solve each QP after the first of an SQP solve by an
+    /// active-set Newton from the last QP's active set (thrust bounds held,
+    /// terminal cone inactive or in its penalty regime), accepted only where it
+    /// meets the QP's optimality conditions, the interior point otherwise
+    /// (default false).
+    pub qp_active_set: bool,
 }
 
 impl Default for NmpcSettings {
@@ -102,6 +108,7 @@ impl Default for NmpcSettings {
             qp_max_iter: 100,
             qp_static_regularization: 1e-13,
             qp_solver: QpSolverKind::Riccati,
+            qp_active_set: false,
         }
     }
 }

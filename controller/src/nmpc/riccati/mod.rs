@@ -14,13 +14,16 @@
 //!   Riccati pass; where that meets every inequality it is the solution.
 //! - Within one SQP solve, each QP after the first starts its interior point
 //!   from the last one's multipliers and slacks (`solve_warm`; cold where that
-//!   falls short of solved). The first QP of every solve starts cold, so a solve
+//!   falls short of solved), or, with `qp_active_set`, is first solved by an
+//!   active-set Newton on the last QP's active set (`active_set`), verified
+//!   against the optimality conditions, the interior point where it is not. The first QP of every solve starts cold, so a solve
 //!   depends on nothing but its data (FMU state snapshots stay bit-identical).
 //! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
 //! - Failures (non-finite numbers, a factor that is not positive definite, a
 //!   stalled step, the iteration cap, a rate weight) are reported as a status;
 //!   the SQP then falls back to Clarabel.
 
+mod active_set;
 mod cache;
 mod chol6;
 mod engine;

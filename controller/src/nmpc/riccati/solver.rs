@@ -2,6 +2,7 @@
 //! without the homogeneous embedding: with the slacks every QP is feasible),
 //! with an iteration cap and checks for non-finite numbers and stalls.
 
+use super::active_set::ActiveSet;
 use super::cache::RiccatiCache;
 use super::engine::Rhs;
 use crate::nmpc::qp::{QpData, QpOutcome, QpSolution, QpStatus};
@@ -25,11 +26,19 @@ pub struct RiccatiQp {
     max_iter: u32,
     /// Whether `cache.pt` holds the interior-point solution of the last solve.
     warm_ready: bool,
+    /// Whether QPs after the first try the active-set Newton, and the active
+    /// set of the last solve (`set.ready`: it is that solution's).
+    active_set: bool,
+    set: ActiveSet,
+    /// QPs solved by the active-set Newton since construction.
+    active_set_solves: u64,
 }
 
 impl RiccatiQp {
     pub fn new(settings: &NmpcSettings) -> Self {
-        Self::with_tolerance(settings.horizon, settings.qp_tol, settings.qp_max_iter)
+        let mut qp = Self::with_tolerance(settings.horizon, settings.qp_tol, settings.qp_max_iter);
+        qp.active_set = settings.qp_active_set;
+        qp
     }
 
     /// A solver for horizon `n`, stopping when the residuals (relative to the
@@ -40,12 +49,21 @@ impl RiccatiQp {
             tol,
             max_iter,
             warm_ready: false,
+            active_set: false,
+            set: ActiveSet::new(n),
+            active_set_solves: 0,
         }
+    }
+
+    /// QPs solved by the active-set Newton since construction.
+    pub fn active_set_solves(&self) -> u64 {
+        self.active_set_solves
     }
 
     /// Solve `data`; on success the solution is in `sol`. Any other status
     /// leaves `sol` unspecified (the caller falls back to Clarabel).
     pub fn solve(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
+        self.set.ready = false;
         self.solve_from(data, sol, false)
     }
 
@@ -56,7 +74,28 @@ impl RiccatiQp {
     /// short of solved (almost solved included: a warm start that breaks down
     /// early can stop at a point a cold start improves on, measured 1e-6
     /// against 1e-19 in the dynamics of one random QP).
+    ///
+    /// With the active-set Newton on, that is tried first, on the last solve's
+    /// active set; where it does not verify, the interior point starts cold
+    /// (the attempt has overwritten the multipliers a warm start would use).
     pub fn solve_warm(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
+        if self.active_set && (self.set.ready || self.warm_ready) && self.supports(data) {
+            let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
+            if guessed {
+                self.load(data, true);
+                if let Some(factorisations) = self.cache.solve_active_set(data, &mut self.set) {
+                    self.set.ready = true;
+                    self.active_set_solves += 1;
+                    self.write(data, sol);
+                    return QpOutcome {
+                        status: QpStatus::Solved,
+                        iterations: factorisations,
+                    };
+                }
+            }
+            self.set.ready = false;
+            return self.solve_from(data, sol, false);
+        }
         if !self.warm_ready {
             return self.solve_from(data, sol, false);
         }
@@ -71,21 +110,36 @@ impl RiccatiQp {
         }
     }
 
-    /// One interior-point solve; `warm` only where `warm_ready` holds.
-    fn solve_from(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
-        self.warm_ready = false;
-        let n = self.cache.n;
-        if data.n != n
+    /// Whether `data` is valid for this solver and has no term it lacks.
+    fn supports(&self, data: &QpData) -> bool {
+        self.check(data).is_none()
+    }
+
+    /// The status a solve of `data` fails with before it starts, if any.
+    fn check(&self, data: &QpData) -> Option<QpStatus> {
+        if data.n != self.cache.n
             || !data.is_valid()
             || data.u_scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         {
-            return QpOutcome::failed(QpStatus::InvalidData);
+            return Some(QpStatus::InvalidData);
         }
         if data.rate.iter().any(|v| *v != 0.0) {
-            return QpOutcome::failed(QpStatus::Unsupported);
+            return Some(QpStatus::Unsupported);
+        }
+        None
+    }
+
+    /// One interior-point solve; `warm` only where `warm_ready` holds.
+    fn solve_from(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
+        self.warm_ready = false;
+        if let Some(status) = self.check(data) {
+            return QpOutcome::failed(status);
         }
         self.load(data, warm);
         if self.cache.solve_unconstrained(data) {
+            // Nothing active: the next QP's active-set Newton starts from that.
+            self.set.clear();
+            self.set.ready = true;
             self.write(data, sol);
             return QpOutcome {
                 status: QpStatus::Solved,
