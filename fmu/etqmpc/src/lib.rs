@@ -424,6 +424,17 @@ impl Model for Controller {
         for (name, place, what) in link_counters {
             v.push(Variable::integer(name, place).output().describe(what));
         }
+        // After the link's, so that the earlier value references stay as they were.
+        v.push(
+            Variable::boolean("nmpc.qpActiveSet", |m: &mut Self| {
+                &mut m.data.params.qp_active_set
+            })
+            .parameter()
+            .describe(
+                "solve the QPs after the first of each NMPC solve by an active-set Newton \
+                 (verified; the interior point where it does not verify); false: interior point only",
+            ),
+        );
         v
     }
 
@@ -641,6 +652,7 @@ mod tests {
             "link.compensateLatency",
             "link.messagesLost",
             "link.bitsSent",
+            "nmpc.qpActiveSet",
         ] {
             expected.push(n.into());
         }

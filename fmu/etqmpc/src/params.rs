@@ -21,6 +21,8 @@ pub(crate) struct Params {
     pub(crate) quantize: bool,
     pub(crate) quant_frame: i32,
     pub(crate) link: LinkParams,
+    /// `nmpc.qp_active_set`: the active-set Newton for the QPs after the first.
+    pub(crate) qp_active_set: bool,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -119,6 +121,7 @@ impl Default for Params {
             quantize: s.feedback.quantize,
             quant_frame: 0,
             link: LinkParams::default(),
+            qp_active_set: s.nmpc.qp_active_set,
         }
     }
 }
@@ -147,6 +150,7 @@ pub(crate) fn fmu_name(field: &str) -> String {
         ("feedback.quantizer.delta", "parameter `quant.delta`"),
         ("link.latency", "parameter `link.latency`"),
         ("link.bandwidth", "parameter `link.bandwidth`"),
+        ("nmpc.qp_active_set", "parameter `nmpc.qpActiveSet`"),
         ("dock.u", "input `hov.u`"),
         ("dock.v", "input `hov.v`"),
     ];
@@ -195,6 +199,7 @@ impl Params {
         s.feedback.quantizer.xmin = self.quant_xmin;
         s.feedback.quantizer.delta = self.quant_delta;
         s.feedback.quantize = self.quantize;
+        s.nmpc.qp_active_set = self.qp_active_set;
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))

@@ -3,7 +3,7 @@
 //! packed `uuv_plant.fmu` (run `make fmu` first; `make test` does).
 
 use controller::docking::{ControllerKind, DockingController};
-use controller::scenario::Scenario;
+use controller::scenario::{Run, Scenario};
 use controller::{State, Thrust, Uuv};
 use fmi2::types::*;
 use fmu_tests::cosim::{HOV, PLANT_STATE, THRUST, UUV};
@@ -453,6 +453,19 @@ fn set_lossy_link(c: &Instance) {
     assert_eq!(c.set_int(&["link.seed"], &[7]), Status::Ok);
 }
 
+/// Run the controller `c` against the in-process plant of `case` for as many
+/// ticks as `reference` logged: the largest thrust difference from its log.
+fn largest_thrust_difference(c: &Instance, case: u8, reference: &Run) -> f64 {
+    let mut lp = Loop::new(case);
+    let mut du = 0.0_f64;
+    for rec in &reference.log {
+        lp.step(c);
+        let u = thrust_of(c);
+        du = (0..6).fold(du, |m, i| m.max((u[i] - rec.thrust[i]).abs()));
+    }
+    du
+}
+
 #[test]
 fn the_link_in_the_fmu_equals_the_scenario_runners() {
     // The FMU's link parameters give the same closed loop as Scenario::run_linked
@@ -463,13 +476,7 @@ fn the_link_in_the_fmu_equals_the_scenario_runners() {
     let reference = s.run_linked(ControllerKind::Etqmpc, false).unwrap();
     let (c, st) = try_controller("link", &s, &s.uuv0, set_lossy_link);
     assert_eq!(st, Status::Ok, "{:?}", c.take_log());
-    let mut lp = Loop::new(2);
-    let mut du = 0.0_f64;
-    for rec in &reference.log {
-        lp.step(&c);
-        let u = thrust_of(&c);
-        du = (0..6).fold(du, |m, i| m.max((u[i] - rec.thrust[i]).abs()));
-    }
+    let du = largest_thrust_difference(&c, 2, &reference);
     assert!(du <= 1e-12, "thrust differs by {du:e}");
     let stats = reference.link.unwrap();
     let (_, n) = c.get_int(&[
@@ -488,6 +495,29 @@ fn the_link_in_the_fmu_equals_the_scenario_runners() {
             reference.metrics.solves
         )
     );
+}
+
+#[test]
+fn the_active_set_parameter_equals_the_scenario_runners() {
+    // `nmpc.qpActiveSet` reaches the NMPC: the FMU's Case I closed loop equals
+    // Scenario::run with `nmpc.qp_active_set`, bit for bit, and differs from the
+    // default's (the quantized run parts from it at a trigger decision).
+    let mut s = Scenario::case(1).unwrap();
+    s.controller.nmpc.qp_active_set = true;
+    let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
+    let (c, st) = try_controller("active-set", &s, &s.uuv0, |c: &Instance| {
+        assert_eq!(c.set_bool(&["nmpc.qpActiveSet"], &[true]), Status::Ok);
+    });
+    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+    let du = largest_thrust_difference(&c, 1, &reference);
+    assert!(du <= 1e-12, "thrust differs by {du:e}");
+    let (_, n) = c.get_int(&["solves"]);
+    assert_eq!(n[0] as u64, reference.metrics.solves);
+    let default = Scenario::case(1)
+        .unwrap()
+        .run(ControllerKind::Etqmpc, false)
+        .unwrap();
+    assert_ne!(reference.metrics.solves, default.metrics.solves);
 }
 
 #[test]

@@ -80,9 +80,10 @@ impl RiccatiCache {
         true
     }
 
-    /// Solve `d` on `set` from the zero point `load` left (x_0 = dx0); true
-    /// with the solution in `pt` (primal, dynamics multipliers, slacks), the
-    /// set then being the solution's; false leaves `pt`'s primal unspecified.
+    /// Solve `d` on `set` from the zero point `load` left (x_0 = dx0):
+    /// `Some(factorisations)` with the solution in `pt` (primal, dynamics
+    /// multipliers, slacks) and `set` then the solution's; `None` leaves `pt`'s
+    /// primal and multipliers unspecified (the caller restarts cold).
     pub fn solve_active_set(&mut self, d: &QpData, set: &mut ActiveSet) -> Option<u32> {
         let mut factorisations = 0;
         for _ in 0..MAX_SETS {
@@ -106,7 +107,10 @@ impl RiccatiCache {
         None
     }
 
-    /// Newton on the equality-constrained QP of `set`; `Some(true)` converged.
+    /// Newton on the equality-constrained QP of `set`, counting factorisations
+    /// in `f`: `Some(true)` converged, `Some(false)` not (the cone left its
+    /// penalty regime, or 8 steps), `None` a factor not positive definite or a
+    /// non-finite step.
     fn newton_on_set(&mut self, d: &QpData, set: &mut ActiveSet, f: &mut u32) -> Option<bool> {
         let n = self.n;
         // Start from zero deltas.
