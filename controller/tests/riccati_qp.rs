@@ -605,7 +605,6 @@ fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
         })
         .collect();
     let mut u = DVector::zeros(nu);
-    let mut done = false;
     for _ in 0..100 {
         let free: Vec<usize> = (0..nu).filter(|&i| set[i] == 0).collect();
         for i in 0..nu {
@@ -636,8 +635,15 @@ fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
             _ => u[i] <= ub[i] + tol_u && u[i] >= lb[i] - tol_u,
         });
         if optimal {
-            done = true;
-            break;
+            let mut s = QpSolution::new(n);
+            for k in 0..n {
+                s.du[k] = Thrust::from_column_slice(&u.as_slice()[6 * k..6 * k + 6]);
+            }
+            for k in 0..=n {
+                let x = DVector::from_column_slice(f[k].as_slice()) + &g[k] * &u;
+                s.dx[k] = State::from_column_slice(x.as_slice());
+            }
+            return Some(s);
         }
         let next: Vec<i8> = (0..nu)
             .map(|i| {
@@ -652,22 +658,12 @@ fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
             })
             .collect();
         if next == set {
-            break;
+            // Repeated without meeting the conditions: no answer.
+            return None;
         }
         set = next;
     }
-    if !done {
-        return None;
-    }
-    let mut s = QpSolution::new(n);
-    for k in 0..n {
-        s.du[k] = Thrust::from_column_slice(&u.as_slice()[6 * k..6 * k + 6]);
-    }
-    for k in 0..=n {
-        let x = DVector::from_column_slice(f[k].as_slice()) + &g[k] * &u;
-        s.dx[k] = State::from_column_slice(x.as_slice());
-    }
-    Some(s)
+    None
 }
 
 /// The random QP of `kind` with the velocity box and the terminal cone widened

@@ -61,12 +61,18 @@ impl Args {
     }
 
     pub fn get<T: std::str::FromStr>(&self, name: &str, default: T) -> Result<T, String> {
-        match self.options.get(name) {
-            None => Ok(default),
-            Some(v) => v
-                .parse()
-                .map_err(|_| format!("--{name}: cannot parse `{v}`")),
-        }
+        Ok(self.opt(name)?.unwrap_or(default))
+    }
+
+    /// `--name value` parsed, or `None` where it is not given.
+    pub fn opt<T: std::str::FromStr>(&self, name: &str) -> Result<Option<T>, String> {
+        self.options
+            .get(name)
+            .map(|v| {
+                v.parse()
+                    .map_err(|_| format!("--{name}: cannot parse `{v}`"))
+            })
+            .transpose()
     }
 
     pub fn string(&self, name: &str) -> Option<String> {
@@ -80,8 +86,15 @@ impl Args {
 pub fn nmpc_settings(
     overrides: &[(&str, serde_json::Value)],
 ) -> Result<controller::nmpc::NmpcSettings, String> {
-    let mut v = serde_json::to_value(controller::nmpc::NmpcSettings::default())
-        .map_err(|e| e.to_string())?;
+    with_overrides(&controller::nmpc::NmpcSettings::default(), overrides)
+}
+
+/// `base` with `overrides` applied by field name (see [`nmpc_settings`]).
+pub fn with_overrides(
+    base: &controller::nmpc::NmpcSettings,
+    overrides: &[(&str, serde_json::Value)],
+) -> Result<controller::nmpc::NmpcSettings, String> {
+    let mut v = serde_json::to_value(base).map_err(|e| e.to_string())?;
     for (k, val) in overrides {
         v[*k] = val.clone();
     }

@@ -1,7 +1,7 @@
 //! The solve server (interleaved blocks of the replay) and the closed-loop CPU run.
 
 use crate::cpu::thread_cpu_s;
-use crate::{nmpc_settings, Args};
+use crate::{nmpc_settings, with_overrides, Args};
 use controller::docking::{ControllerKind, DockingController};
 use controller::model::State;
 use controller::nmpc::{Nmpc, NmpcSettings};
@@ -220,32 +220,20 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     if let Some(q) = args.string("qp-solver") {
         overrides.push(("qp_solver", json!(q)));
     }
-    if let Some(on) = args.string("qp-active-set") {
-        let on: bool = on
-            .parse()
-            .map_err(|_| format!("--qp-active-set: true or false, got `{on}`"))?;
+    if let Some(on) = args.opt::<bool>("qp-active-set")? {
         overrides.push(("qp_active_set", json!(on)));
     }
-    if let Some(n) = args.string("horizon") {
-        let n: usize = n
-            .parse()
-            .map_err(|_| format!("--horizon: cannot parse `{n}`"))?;
+    if let Some(n) = args.opt::<usize>("horizon")? {
         overrides.push(("horizon", json!(n)));
     }
     let mut scenario = Scenario::case(1).map_err(|e| e.to_string())?;
-    if !overrides.is_empty() {
-        // On Case I's own settings (not the defaults): only the named fields change.
-        let mut v = serde_json::to_value(&scenario.controller.nmpc).map_err(|e| e.to_string())?;
-        for (key, value) in overrides {
-            v[key] = value;
-        }
-        scenario.controller.nmpc = serde_json::from_value(v).map_err(|e| e.to_string())?;
-        scenario
-            .controller
-            .nmpc
-            .validate()
-            .map_err(|e| e.to_string())?;
-    }
+    // On Case I's own settings (not the defaults): only the named fields change.
+    scenario.controller.nmpc = with_overrides(&scenario.controller.nmpc, &overrides)?;
+    scenario
+        .controller
+        .nmpc
+        .validate()
+        .map_err(|e| e.to_string())?;
     let mut rows = serde_json::Map::new();
     let mut quantized_states = Vec::new();
     for (kind, exact) in [

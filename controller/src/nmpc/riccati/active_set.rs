@@ -125,8 +125,9 @@ impl RiccatiCache {
                 }
             }
         }
+        // The states' Hessian is the data's on every step (no state row is held).
+        self.q_red.copy_from_slice(&d.q_diag);
         for _ in 0..MAX_NEWTON {
-            self.q_red.copy_from_slice(&d.q_diag);
             for k in 0..n {
                 let (u, x, xn) = (&self.pt.u[k], &self.pt.x[k], &self.pt.x[k + 1]);
                 let mut r = self.r_diag[k];
@@ -141,9 +142,10 @@ impl RiccatiCache {
                             self.u_lb[k][i]
                         };
                         // du_i = bound - u_i, moved into the dynamics' offset.
+                        let step = bound - u[i];
                         r[i] = 1.0;
-                        g[i] = -(bound - u[i]);
-                        y -= self.b[k].column(i) * (bound - u[i]);
+                        g[i] = -step;
+                        y -= self.b[k].column(i) * step;
                     }
                 }
                 self.r_red[k] = r;

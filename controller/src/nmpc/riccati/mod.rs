@@ -16,8 +16,9 @@
 //!   from the last one's multipliers and slacks (`solve_warm`; cold where that
 //!   falls short of solved), or, with `qp_active_set`, is first solved by an
 //!   active-set Newton on the last QP's active set (`active_set`), verified
-//!   against the optimality conditions, the interior point where it is not. The first QP of every solve starts cold, so a solve
-//!   depends on nothing but its data (FMU state snapshots stay bit-identical).
+//!   against the optimality conditions, the interior point where it is not.
+//!   The first QP of every solve starts cold, so a solve depends on nothing
+//!   but its data (FMU state snapshots stay bit-identical).
 //! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
 //! - Failures (non-finite numbers, a factor that is not positive definite, a
 //!   stalled step, the iteration cap, a rate weight) are reported as a status;

@@ -79,7 +79,7 @@ impl RiccatiQp {
     /// active set; where it does not verify, the interior point starts cold
     /// (the attempt has overwritten the multipliers a warm start would use).
     pub fn solve_warm(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
-        if self.active_set && (self.set.ready || self.warm_ready) && self.supports(data) {
+        if self.active_set && (self.set.ready || self.warm_ready) && self.check(data).is_none() {
             let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
             if guessed {
                 self.load(data, true);
@@ -108,11 +108,6 @@ impl RiccatiQp {
             status: second.status,
             iterations: first.iterations + second.iterations,
         }
-    }
-
-    /// Whether `data` is valid for this solver and has no term it lacks.
-    fn supports(&self, data: &QpData) -> bool {
-        self.check(data).is_none()
     }
 
     /// The status a solve of `data` fails with before it starts, if any.
