@@ -79,7 +79,8 @@ pub struct NmpcSettings {
     /// active-set Newton from the last QP's active set (thrust bounds held,
     /// terminal cone inactive or in its penalty regime), accepted only where it
     /// meets the QP's optimality conditions, the interior point otherwise
-    /// (default false).
+    /// (default true: the Case I closed loop costs 0.77-0.8x the controller
+    /// CPU; false gives the interior point alone, as before the Newton).
     pub qp_active_set: bool,
 }
 
@@ -108,7 +109,7 @@ impl Default for NmpcSettings {
             qp_max_iter: 100,
             qp_static_regularization: 1e-13,
             qp_solver: QpSolverKind::Riccati,
-            qp_active_set: false,
+            qp_active_set: true,
         }
     }
 }

@@ -499,14 +499,16 @@ fn the_link_in_the_fmu_equals_the_scenario_runners() {
 
 #[test]
 fn the_active_set_parameter_equals_the_scenario_runners() {
-    // `nmpc.qpActiveSet` reaches the NMPC: the FMU's Case I closed loop equals
-    // Scenario::run with `nmpc.qp_active_set`, bit for bit, and differs from the
-    // default's (the quantized run parts from it at a trigger decision).
+    // `nmpc.qpActiveSet` reaches the NMPC: switched off (it is on by default),
+    // the FMU's Case I closed loop equals Scenario::run with
+    // `nmpc.qp_active_set = false`, bit for bit, and differs from the default's
+    // (the quantized run parts from it at a trigger decision).
     let mut s = Scenario::case(1).unwrap();
-    s.controller.nmpc.qp_active_set = true;
+    assert!(s.controller.nmpc.qp_active_set, "the default changed");
+    s.controller.nmpc.qp_active_set = false;
     let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
     let (c, st) = try_controller("active-set", &s, &s.uuv0, |c: &Instance| {
-        assert_eq!(c.set_bool(&["nmpc.qpActiveSet"], &[true]), Status::Ok);
+        assert_eq!(c.set_bool(&["nmpc.qpActiveSet"], &[false]), Status::Ok);
     });
     assert_eq!(st, Status::Ok, "{:?}", c.take_log());
     let du = largest_thrust_difference(&c, 1, &reference);
