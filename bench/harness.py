@@ -14,6 +14,11 @@ one run on one machine, interleaved.
 4. Accuracy per solve against the reference: `max |u0 - u0_ref| / Umax` and the
    relative difference of the cost, every plan scored by one evaluator
    (`ocp.cost_function`: the plan rolled out on the nominal model).
+5. Closed loop, Case I: three rounds, each running ours (the default and, right
+   before or after it, the other `nmpc.qp_active_set`), the portable build and
+   acados RTI (exact feedback, and replayed on our quantized states) once, in a
+   rotated order; every figure is the median over the rounds, and the two
+   `qp_active_set` values are also compared per round (paired).
 
 Ours is built for the instruction set acados' BLASFEO in the wheel is built for
 (HASWELL: AVX2, FMA) where this CPU has it (`bench.mk`, BENCH_RUSTFLAGS); the
@@ -201,47 +206,75 @@ def run(args):
         print(f"  N={n}: {time.perf_counter() - t_n:.1f} s", flush=True)
 
     print("== closed loop, Case I", flush=True)
-    # Ours and acados' closed-loop figures are each the median of `reps` runs (by CPU
-    # per simulated second; acados' other figures are that run's).
+    # Every closed-loop figure is the median of `reps` runs, and the runs are
+    # interleaved: each round runs ours (default and portable builds, and with
+    # the other value of `nmpc.qp_active_set`, the active-set Newton for the QPs
+    # after the first of a solve) and acados (exact feedback and the quantized
+    # replay) once, in a rotated order, so that a change of the machine's load
+    # during the bench moves every figure of a round alike.
     reps = 1 if args.quick else 3
 
-    def closed_loop(binary, extra=(), n_reps=reps):
-        argv = [binary, "closed-loop", "--reps", str(n_reps), *extra]
+    def closed_loop(binary, extra=()):
+        argv = [binary, "closed-loop", "--reps", "1", *extra]
         if args.qp_solver:
             argv += ["--qp-solver", args.qp_solver]
         return json.loads(subprocess.run(argv, check=True, capture_output=True, text=True).stdout)
 
-    cl = closed_loop(args.bin)
-    portable = closed_loop(args.bin_portable)["runs"] if args.bin_portable else None
-    # The p99 target at N = 100 with the constraints the closed loop activates
-    # (the replay above activates none): Case I run at N = 100, wall time per solve.
-    long_horizon = None if args.quick else closed_loop(args.bin, ["--horizon", "100"], 1)["runs"]
-    # The same runs with the other value of `nmpc.qp_active_set` (the active-set
-    # Newton for the QPs after the first of a solve), to show what it changes.
-    other_as = not cl["nmpc_settings"].get("qp_active_set", False)
+    # The first run fixes the scenario (settings, reference, the quantized states
+    # ETQMPC saw: all deterministic) and is the default's run of round 0.
+    first = closed_loop(args.bin)
+    other_as = not first["nmpc_settings"].get("qp_active_set", False)
     flag = ["--qp-active-set", str(other_as).lower()]
+    ocp_cl = dict(first["ocp"], n=first["horizon"], duration=first["duration"])
+    acados_requests = {
+        "exact": {"op": "closed_loop", "ocp": ocp_cl, "refs": first["refs"], "x0": first["uuv0"]},
+        # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
+        "quantized": {"op": "replay_states", "ocp": ocp_cl, "refs": first["refs"],
+                      "states": first["quantized_states"]},
+    }
+    runs_of = {"ours": [first["runs"]], "other": [], "portable": [],
+               "acados_exact": [], "acados_quantized": []}
+
+    def ours_pair(r):
+        # The default and the other `qp_active_set` back to back (alternating
+        # which goes first), so that their per-round ratio is paired.
+        runs = [("ours", [])] if args.quick else [("ours", []), ("other", flag)]
+        for key, extra in (runs if r % 2 == 0 else runs[::-1]):
+            if not (r == 0 and key == "ours"):
+                runs_of[key].append(closed_loop(args.bin, extra)["runs"])
+
+    jobs = [ours_pair,
+            lambda r: runs_of["acados_exact"].append(procs["acados"].ask(acados_requests["exact"])),
+            lambda r: runs_of["acados_quantized"].append(procs["acados"].ask(acados_requests["quantized"]))]
+    if args.bin_portable:
+        jobs.append(lambda r: runs_of["portable"].append(closed_loop(args.bin_portable)["runs"]))
+    for r in range(reps):
+        # Round 0 starts with ours (its first run is `first`); later rounds rotate.
+        for job in jobs[r % len(jobs):] + jobs[: r % len(jobs)]:
+            job(r)
+    duration = first["duration"]
+    cl_runs = merge_closed_loop_runs(runs_of["ours"], duration)
+    portable = merge_closed_loop_runs(runs_of["portable"], duration) if args.bin_portable else None
+    ac = median_acados_run(runs_of["acados_exact"])
+    acq = median_acados_run(runs_of["acados_quantized"])
+    # The p99 target at N = 100 with the constraints the closed loop activates
+    # (the replay above activates none): Case I run at N = 100, wall time per
+    # solve; one run each, the two settings back to back.
+    long_horizon = None if args.quick else closed_loop(args.bin, ["--horizon", "100"])["runs"]
     other_active_set = None if args.quick else {
         "qp_active_set": other_as,
-        "runs": closed_loop(args.bin, flag)["runs"],
-        "runs_n100": closed_loop(args.bin, flag + ["--horizon", "100"], 1)["runs"],
+        "runs": merge_closed_loop_runs(runs_of["other"], duration),
+        "runs_n100": closed_loop(args.bin, flag + ["--horizon", "100"])["runs"],
+        # Per round, CPU with the other value over the default's in the same round:
+        # paired, so that the load of a round cancels.
+        "cpu_ratio_per_round": {
+            label: [o[label]["controller_cpu_s_per_sim_s"] / d[label]["controller_cpu_s_per_sim_s"]
+                    for d, o in zip(runs_of["ours"], runs_of["other"])]
+            for label in first["runs"]},
     }
-    ocp_cl = dict(cl["ocp"], n=cl["horizon"], duration=cl["duration"])
-
-    def acados_median(request):
-        runs_ = sorted((procs["acados"].ask(request) for _ in range(reps)),
-                       key=lambda r: r["solver_cpu_s_per_sim_s"])
-        pick = dict(runs_[len(runs_) // 2])
-        pick["reps"] = reps
-        pick["solver_cpu_s_per_sim_s_runs"] = [r["solver_cpu_s_per_sim_s"] for r in runs_]
-        return pick
-
-    ac = acados_median({"op": "closed_loop", "ocp": ocp_cl, "refs": cl["refs"], "x0": cl["uuv0"]})
-    # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
-    acq = acados_median({"op": "replay_states", "ocp": ocp_cl, "refs": cl["refs"],
-                         "states": cl["quantized_states"]})
     for p in procs.values():
         p.close()
-    runs = cl["runs"]
+    runs = cl_runs
     closed = {
         "etqmpc": runs["etqmpc"]["controller_cpu_s_per_sim_s"],
         "mpc": runs["mpc"]["controller_cpu_s_per_sim_s"],
@@ -260,7 +293,7 @@ def run(args):
     summary = {
         "solve_time_us": results,
         "closed_loop_cpu_s_per_sim_s": closed,
-        "closed_loop_horizon": cl["horizon"],
+        "closed_loop_horizon": first["horizon"],
         "closed_loop_n100": long_horizon,
         "closed_loop_other_qp_active_set": other_active_set,
         "closed_loop_detail": {"ours": runs, "ours_portable": portable,
@@ -283,6 +316,37 @@ def run(args):
         json.dump(summary, f, indent=1)
     print_table(summary, horizons)
     print(f"\nwrote {os.path.join(out, 'summary.json')} ({summary['bench_wall_s']:.0f} s)")
+
+
+# The figures of a closed-loop row that are timings: the median of the runs is
+# taken per figure (as `etqmpc-bench closed-loop --reps` does); the rest of the
+# row (solves, MSE, per-solve wall times) is the median-CPU run's.
+TIMED_KEYS = ("controller_cpu_s_per_sim_s", "controller_wall_s_per_sim_s", "solve_wall_s_per_sim_s",
+              "non_solve_wall_s_per_sim_s", "setup_cpu_s", "whole_run_wall_s")
+
+
+def merge_closed_loop_runs(runs, duration):
+    """One row per controller from single-rep `closed-loop` outputs (`runs` of each)."""
+    merged = {}
+    for label in runs[0]:
+        rows = sorted((r[label] for r in runs), key=lambda row: row["controller_cpu_s_per_sim_s"])
+        row = dict(rows[len(rows) // 2])
+        for key in TIMED_KEYS:
+            row[key] = float(np.median([r[key] for r in rows]))
+        row["realtime_factor"] = duration / row["whole_run_wall_s"]
+        row["reps"] = len(rows)
+        row["controller_cpu_s_per_sim_s_runs"] = [r["controller_cpu_s_per_sim_s"] for r in rows]
+        merged[label] = row
+    return merged
+
+
+def median_acados_run(runs):
+    """acados' run with the median CPU per simulated second, with every run's figure."""
+    runs = sorted(runs, key=lambda r: r["solver_cpu_s_per_sim_s"])
+    pick = dict(runs[len(runs) // 2])
+    pick["reps"] = len(runs)
+    pick["solver_cpu_s_per_sim_s_runs"] = [r["solver_cpu_s_per_sim_s"] for r in runs]
+    return pick
 
 
 def machine():
@@ -320,9 +384,16 @@ def print_table(s, horizons):
         a, b = r[key][str(horizons[0])]["median"], r[key][str(horizons[-1])]["median"]
         print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x")
     c = s["closed_loop_cpu_s_per_sim_s"]
-    print("\nClosed loop, Case I: controller CPU s per simulated s")
+    print("\nClosed loop, Case I: controller CPU s per simulated s (median of interleaved runs; their range)")
+    detail = s["closed_loop_detail"]
     for k, v in c.items():
-        print(f"  {k:24} {v:.4f}")
+        src, name = (k, None) if k.startswith("acados") else (
+            ("ours_portable", k[: -len("_portable")]) if k.endswith("_portable") else ("ours", k))
+        row = detail.get(src) or {}
+        row = row.get(name) if name else row
+        spread = (row or {}).get("controller_cpu_s_per_sim_s_runs") or (row or {}).get("solver_cpu_s_per_sim_s_runs")
+        rng = f"  ({min(spread):.4f}-{max(spread):.4f})" if spread and len(spread) > 1 else ""
+        print(f"  {k:30} {v:.4f}{rng}")
     print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}"
           f" (ours built with RUSTFLAGS '{s.get('ours_rustflags') or ''}')")
     q = s["closed_loop_detail"]["acados_rti_on_quantized_states"]
@@ -344,8 +415,10 @@ def print_table(s, horizons):
               " controller CPU s per simulated s")
         for k, v in other["runs"].items():
             base = s["closed_loop_detail"]["ours"][k]["controller_cpu_s_per_sim_s"]
+            paired = (other.get("cpu_ratio_per_round") or {}).get(k) or []
+            rounds = ", ".join(f"{x:.2f}" for x in paired)
             print(f"  {k:14} {v['controller_cpu_s_per_sim_s']:.4f} ({v['controller_cpu_s_per_sim_s'] / base:.2f}"
-                  f" of the default; {v['solves']} solves, MSE {v['mse_position_mean']:.2e})")
+                  f" of the default; per round {rounds}; {v['solves']} solves, MSE {v['mse_position_mean']:.2e})")
         print(f"  etqmpc / acados_rti_every_step = "
               f"{other['runs']['etqmpc']['controller_cpu_s_per_sim_s'] / c['acados_rti_every_step']:.2f},"
               f" / acados_rti_on_quantized_states = "
