@@ -238,8 +238,8 @@ def run(args):
     def ours_pair(r):
         # The default and the other `qp_active_set` back to back (alternating
         # which goes first), so that their per-round ratio is paired.
-        runs = [("ours", [])] if args.quick else [("ours", []), ("other", flag)]
-        for key, extra in (runs if r % 2 == 0 else runs[::-1]):
+        pair = [("ours", [])] if args.quick else [("ours", []), ("other", flag)]
+        for key, extra in (pair if r % 2 == 0 else pair[::-1]):
             if not (r == 0 and key == "ours"):
                 runs_of[key].append(closed_loop(args.bin, extra)["runs"])
 
@@ -253,7 +253,7 @@ def run(args):
         for job in jobs[r % len(jobs):] + jobs[: r % len(jobs)]:
             job(r)
     duration = first["duration"]
-    cl_runs = merge_closed_loop_runs(runs_of["ours"], duration)
+    runs = merge_closed_loop_runs(runs_of["ours"], duration)
     portable = merge_closed_loop_runs(runs_of["portable"], duration) if args.bin_portable else None
     ac = median_acados_run(runs_of["acados_exact"])
     acq = median_acados_run(runs_of["acados_quantized"])
@@ -274,18 +274,16 @@ def run(args):
     }
     for p in procs.values():
         p.close()
-    runs = cl_runs
-    closed = {
-        "etqmpc": runs["etqmpc"]["controller_cpu_s_per_sim_s"],
-        "mpc": runs["mpc"]["controller_cpu_s_per_sim_s"],
-        "acados_rti_every_step": ac["solver_cpu_s_per_sim_s"],
-        "acados_rti_on_quantized_states": acq["solver_cpu_s_per_sim_s"],
-        "etqmpc_exact": runs["etqmpc_exact"]["controller_cpu_s_per_sim_s"],
-        "mpc_exact": runs["mpc_exact"]["controller_cpu_s_per_sim_s"],
-    }
+    # Each figure: the median over the rounds, and its value in every round
+    # (the spread the table prints).
+    rows = {k: runs[k] for k in ("etqmpc", "mpc", "etqmpc_exact", "mpc_exact")}
     if portable:
-        for k in ("etqmpc", "mpc"):
-            closed[f"{k}_portable"] = portable[k]["controller_cpu_s_per_sim_s"]
+        rows.update({f"{k}_portable": portable[k] for k in ("etqmpc", "mpc")})
+    closed = {k: r["controller_cpu_s_per_sim_s"] for k, r in rows.items()}
+    closed_runs = {k: r["controller_cpu_s_per_sim_s_runs"] for k, r in rows.items()}
+    for k, r in (("acados_rti_every_step", ac), ("acados_rti_on_quantized_states", acq)):
+        closed[k] = r["solver_cpu_s_per_sim_s"]
+        closed_runs[k] = r["solver_cpu_s_per_sim_s_runs"]
     inner = None
     if args.inner and os.path.exists(args.inner):
         with open(args.inner) as f:
@@ -293,6 +291,7 @@ def run(args):
     summary = {
         "solve_time_us": results,
         "closed_loop_cpu_s_per_sim_s": closed,
+        "closed_loop_cpu_s_per_sim_s_runs": closed_runs,
         "closed_loop_horizon": first["horizon"],
         "closed_loop_n100": long_horizon,
         "closed_loop_other_qp_active_set": other_active_set,
@@ -385,13 +384,8 @@ def print_table(s, horizons):
         print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x")
     c = s["closed_loop_cpu_s_per_sim_s"]
     print("\nClosed loop, Case I: controller CPU s per simulated s (median of interleaved runs; their range)")
-    detail = s["closed_loop_detail"]
     for k, v in c.items():
-        src, name = (k, None) if k.startswith("acados") else (
-            ("ours_portable", k[: -len("_portable")]) if k.endswith("_portable") else ("ours", k))
-        row = detail.get(src) or {}
-        row = row.get(name) if name else row
-        spread = (row or {}).get("controller_cpu_s_per_sim_s_runs") or (row or {}).get("solver_cpu_s_per_sim_s_runs")
+        spread = s.get("closed_loop_cpu_s_per_sim_s_runs", {}).get(k)
         rng = f"  ({min(spread):.4f}-{max(spread):.4f})" if spread and len(spread) > 1 else ""
         print(f"  {k:30} {v:.4f}{rng}")
     print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}"

@@ -79,8 +79,9 @@ pub struct NmpcSettings {
     /// active-set Newton from the last QP's active set (thrust bounds held,
     /// terminal cone inactive or in its penalty regime), accepted only where it
     /// meets the QP's optimality conditions, the interior point otherwise
-    /// (default true: the Case I closed loop costs 0.77-0.8x the controller
-    /// CPU; false gives the interior point alone, as before the Newton).
+    /// (default true: Case I ETQMPC's controller CPU is 0.5-0.85x the interior
+    /// point's alone, paired runs of `make bench`; false gives the interior
+    /// point alone, as before the Newton).
     pub qp_active_set: bool,
 }
 

@@ -150,7 +150,6 @@ pub(crate) fn fmu_name(field: &str) -> String {
         ("feedback.quantizer.delta", "parameter `quant.delta`"),
         ("link.latency", "parameter `link.latency`"),
         ("link.bandwidth", "parameter `link.bandwidth`"),
-        ("nmpc.qp_active_set", "parameter `nmpc.qpActiveSet`"),
         ("dock.u", "input `hov.u`"),
         ("dock.v", "input `hov.v`"),
     ];

@@ -76,8 +76,11 @@ impl RiccatiQp {
     /// against 1e-19 in the dynamics of one random QP).
     ///
     /// With the active-set Newton on, that is tried first, on the last solve's
-    /// active set; where it does not verify, the interior point starts cold
-    /// (the attempt has overwritten the multipliers a warm start would use).
+    /// active set; where it does not verify, or no set can be guessed, the
+    /// interior point starts cold. (The attempt overwrites only the primal
+    /// point and the dynamics multipliers, so a warm restart would be possible:
+    /// measured 6.75 instead of 7.0 later-QP iterations per Case I ETQMPC solve,
+    /// too little to be worth moving every quantized result.)
     pub fn solve_warm(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
         if self.active_set && (self.set.ready || self.warm_ready) && self.check(data).is_none() {
             let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
