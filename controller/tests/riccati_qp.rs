@@ -452,6 +452,51 @@ fn warm_start_solves_the_next_sqp_qp() {
     );
 }
 
+/// Solve `d` cold with `rc`, then the QP of the next SQP iteration
+/// ([`next_sqp_qp`]); with `moved`, its targets moved at every stage by up to
+/// 2 cm (or rad, m/s), farther from the last QP than one SQP step. `None` if
+/// `d` is not solved.
+fn solve_then_next(rc: &mut RiccatiQp, d: &QpData, moved: Option<&mut Rng>) -> Option<QpData> {
+    let mut s1 = QpSolution::new(d.n);
+    if !rc.solve(d, &mut s1).solved() {
+        return None;
+    }
+    let mut e = next_sqp_qp(d, &s1);
+    if let Some(rng) = moved {
+        for k in 0..=e.n {
+            let shift = State::from_fn(|_, _| rng.sym(0.02));
+            e.q_lin[k] -= e.q_diag[k].component_mul(&shift);
+        }
+    }
+    Some(e)
+}
+
+/// `solve_warm`'s and Clarabel's solutions of `e`, the former's status and
+/// whether the active-set Newton gave it.
+struct Answers {
+    sa: QpSolution,
+    status: QpStatus,
+    sc: QpSolution,
+    by_newton: bool,
+}
+
+/// [`Answers`] for `e` after `rc` solved the QP before it; `None` unless both
+/// solved.
+fn warm_and_clarabel(rc: &mut RiccatiQp, st: &NmpcSettings, e: &QpData) -> Option<Answers> {
+    let mut cl = ClarabelQp::new(st);
+    cl.setup(e).unwrap();
+    let (mut sa, mut sc) = (QpSolution::new(e.n), QpSolution::new(e.n));
+    let before = rc.active_set_solves();
+    let oa = rc.solve_warm(e, &mut sa);
+    let oc = cl.solve(e, &mut sc);
+    (oa.solved() && oc.solved()).then(|| Answers {
+        sa,
+        status: oa.status,
+        sc,
+        by_newton: rc.active_set_solves() > before,
+    })
+}
+
 /// The active-set Newton (`qp_active_set`) on the next SQP iteration's QP:
 /// where it answers, the answer is as good as Clarabel's (objective and
 /// feasibility, the rules above), and on the QPs where only the thrust box
@@ -473,37 +518,24 @@ fn active_set_solves_the_next_sqp_qp() {
         let d = random_qp(&mut rng, &st, &model, kind);
         let d = if only_thrust { box_only(d) } else { d };
         let mut rc = RiccatiQp::new(&st);
-        let mut cl = ClarabelQp::new(&st);
-        cl.setup(&d).unwrap();
-        let (mut s1, mut sa, mut sc) = (QpSolution::new(n), QpSolution::new(n), QpSolution::new(n));
-        if !rc.solve(&d, &mut s1).solved() {
+        // Every third QP farther from the last one: the last active set is
+        // partly wrong and has to be corrected (or the interior point takes over).
+        let Some(e) = solve_then_next(&mut rc, &d, (case % 3 == 1).then_some(&mut rng)) else {
             continue;
-        }
-        let mut e = next_sqp_qp(&d, &s1);
-        if case % 3 == 1 {
-            // A QP farther from the last one: the targets moved by up to 2 cm
-            // (or rad, m/s) at every stage, so the last active set is partly
-            // wrong and has to be corrected (or the interior point takes over).
-            for k in 0..=n {
-                let shift = State::from_fn(|_, _| rng.sym(0.02));
-                e.q_lin[k] -= e.q_diag[k].component_mul(&shift);
-            }
-        }
-        let before = rc.active_set_solves();
-        let oa = rc.solve_warm(&e, &mut sa);
-        let oc = cl.solve(&e, &mut sc);
-        if !(oa.solved() && oc.solved()) {
+        };
+        let Some(ans) = warm_and_clarabel(&mut rc, &st, &e) else {
             continue;
-        }
+        };
+        let (sa, sc) = (ans.sa, ans.sc);
         compared += 1;
         as_good_as_clarabel(
             &e,
             &sa,
-            oa.status,
+            ans.status,
             &sc,
             &format!("case {case} N = {n} {kind:?}"),
         );
-        if rc.active_set_solves() == before {
+        if !ans.by_newton {
             continue;
         }
         by_newton += 1;
@@ -520,14 +552,120 @@ fn active_set_solves_the_next_sqp_qp() {
         "{compared} compared, {by_newton} by the active-set Newton; {exact_checked} against \
          the exact solution, worst {worst_exact:.1e}"
     );
-    // Measured: 986 compared, 423 by the Newton (the others hold an active
-    // velocity row or the cone on its boundary, which it leaves to the interior
-    // point, or their set did not settle), 383 of them exact to 1e-12. 1e-9 is
+    // Measured: 996 compared, 646 by the Newton (the others hold an active
+    // velocity row, which it leaves to the interior point, or their set did not
+    // settle; 423 before it modelled the cone on its boundary), 383 of them
+    // exact to 1e-12. 1e-9 is
     // rounding with room: a wrong multiplier sign or a dropped bound is off by
     // the bound's effect, 1e-3 and more (checked: with wrong-signed upper bounds
     // kept held the objective check above fails at once).
-    assert!(by_newton >= 350, "{by_newton} by the active-set Newton");
+    assert!(by_newton >= 550, "{by_newton} by the active-set Newton");
     assert!(exact_checked >= 300 && worst_exact < 1e-9);
+}
+
+/// The active-set Newton with the terminal cone on its boundary (slack zero,
+/// `|e| = r` held as an equality): QPs whose radius is cut to 30-90 % of the
+/// unconstrained terminal error, so that the cone binds, half with the targets
+/// moved so that the last QP's regime is wrong. Where the Newton answers with
+/// the cone on its boundary, the optimality conditions hold to rounding,
+/// checked in the condensed thrust, independently of both solvers
+/// ([`cone_boundary_kkt`]), and the objective is at most Clarabel's plus its
+/// error (Clarabel is not that exact here: at its 1e-10 tolerances its
+/// objective is up to 2.7e-8 below, or 1.8e-5 above, the Newton's).
+#[test]
+fn active_set_holds_the_cone_on_its_boundary() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let (mut compared, mut by_newton, mut on_boundary, mut with_bounds) = (0, 0, 0, 0);
+    // Worst |e| - r (over max(1, r)), stationarity, wrong-signed bound
+    // multiplier, box violation, objective above Clarabel's.
+    let mut worst = [0.0_f64; 5];
+    let (mut mult_lo, mut mult_hi) = (f64::INFINITY, 0.0_f64);
+    for case in 0..300 {
+        let n = 1 + rng.below(30);
+        let st = NmpcSettings {
+            qp_active_set: true,
+            ..settings(n)
+        };
+        let kind = [Kind::Mild, Kind::Saturated, Kind::BoundAtOptimum][case % 3];
+        let mut d = box_only(random_qp(&mut rng, &st, &model, kind));
+        let mut rc = RiccatiQp::new(&st);
+        let mut free = QpSolution::new(n);
+        if !rc.solve(&d, &mut free).solved() {
+            continue;
+        }
+        let e = d.term_scale.component_mul(&(d.term_center - free.dx[n]));
+        d.term_radius = e.norm() * (0.3 + 0.6 * rng.uniform());
+        // Every second QP farther from the last one: the cone may leave its
+        // boundary or move onto it from the last regime.
+        let Some(e) = solve_then_next(&mut rc, &d, (case % 2 == 1).then_some(&mut rng)) else {
+            continue;
+        };
+        let Some(ans) = warm_and_clarabel(&mut rc, &st, &e) else {
+            continue;
+        };
+        let (sa, sc) = (ans.sa, ans.sc);
+        compared += 1;
+        if !ans.by_newton {
+            continue;
+        }
+        by_newton += 1;
+        let ne = e
+            .term_scale
+            .component_mul(&(e.term_center - sa.dx[n]))
+            .norm();
+        if !(sa.st == 0.0 && ne > e.term_radius * (1.0 - 1e-6)) {
+            continue;
+        }
+        on_boundary += 1;
+        let held = (0..n).any(|k| {
+            (0..6).any(|i| {
+                sa.du[k][i] >= e.u_ub[k][i] - 1e-9 * U_MAX
+                    || sa.du[k][i] <= e.u_lb[k][i] + 1e-9 * U_MAX
+            })
+        });
+        with_bounds += usize::from(held);
+        let [mult, stat, sign, box_viol] = cone_boundary_kkt(&e, &sa);
+        let (j, jc) = (e.objective(&sa), e.objective(&sc));
+        let this = [
+            (ne - e.term_radius).abs() / e.term_radius.max(1.0),
+            stat,
+            sign,
+            box_viol,
+            (j - jc) / jc.abs().max(1.0),
+        ];
+        for (w, t) in worst.iter_mut().zip(this) {
+            *w = w.max(t);
+        }
+        mult_lo = mult_lo.min(mult);
+        mult_hi = mult_hi.max(mult);
+    }
+    eprintln!(
+        "{compared} compared, {by_newton} by the active-set Newton, {on_boundary} of them on \
+         the cone's boundary ({with_bounds} with thrust bounds held): worst |e| - r {:.1e}, \
+         stationarity {:.1e}, wrong sign {:.1e}, box {:.1e}, objective above Clarabel's {:.1e}; \
+         multiplier {mult_lo:.1e}..{mult_hi:.1e}",
+        worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+    // Measured: 289 compared, 235 by the Newton, 156 on the boundary (81 with
+    // bounds held); |e| - r 6e-16, stationarity 1.1e-14, no wrong sign, box
+    // 6e-17; multipliers 1.4 to 9.8e3 (l1 = 1e4). 1e-12 is rounding with room:
+    // a wrong multiplier (a linearisation that misses the norm's gradient, a
+    // step stopped short) leaves the stationarity of the free thrusts off by
+    // the multiplier's effect, 1e-6 and more.
+    assert!(compared >= 250 && by_newton >= 200 && on_boundary >= 120 && with_bounds >= 50);
+    assert!(worst[..4].iter().all(|w| *w < 1e-12), "{worst:?}");
+    assert!(mult_lo >= 0.0 && mult_hi <= st_l1(), "{mult_lo} {mult_hi}");
+    assert!(
+        worst[4] < 1e-7,
+        "objective above Clarabel's by {:.1e}",
+        worst[4]
+    );
+}
+
+/// The terminal slack's linear weight, the cone multiplier's upper end.
+fn st_l1() -> f64 {
+    settings(1).terminal_slack_linear
 }
 
 /// Non-finite data is an error for both, never a NaN plan.
@@ -563,34 +701,7 @@ fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
     use nalgebra::{DMatrix, DVector};
     let n = d.n;
     let nu = 6 * n;
-    // x_k = f_k + G_k u (u in newtons)
-    let mut f = vec![d.dx0];
-    let mut g = vec![DMatrix::<f64>::zeros(8, nu)];
-    for k in 0..n {
-        let ak = DMatrix::from_column_slice(8, 8, d.a[k].as_slice());
-        let mut gk = &ak * &g[k];
-        gk.view_mut((0, 6 * k), (8, 6))
-            .copy_from(&DMatrix::from_column_slice(8, 6, d.b[k].as_slice()));
-        f.push(d.a[k] * f[k] + d.c[k]);
-        g.push(gk);
-    }
-    let mut h = DMatrix::<f64>::zeros(nu, nu);
-    let mut q = DVector::<f64>::zeros(nu);
-    for k in 0..=n {
-        let qg = DMatrix::from_fn(8, nu, |i, j| d.q_diag[k][i] * g[k][(i, j)]);
-        h += g[k].transpose() * qg;
-        let lin = d.q_diag[k].component_mul(&f[k]) + d.q_lin[k];
-        q += g[k].transpose() * DVector::from_column_slice(lin.as_slice());
-    }
-    let (mut lb, mut ub) = (DVector::zeros(nu), DVector::zeros(nu));
-    for k in 0..n {
-        for i in 0..6 {
-            h[(6 * k + i, 6 * k + i)] += d.r_diag[k][i];
-            q[6 * k + i] += d.r_lin[k][i];
-            lb[6 * k + i] = d.u_lb[k][i];
-            ub[6 * k + i] = d.u_ub[k][i];
-        }
-    }
+    let Condensed { f, g, h, q, lb, ub } = condense(d);
     // 0: free, 1: at the upper bound, -1: at the lower bound.
     let mut set: Vec<i8> = (0..nu)
         .map(|i| {
@@ -664,6 +775,104 @@ fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
         set = next;
     }
     None
+}
+
+/// The QP condensed onto the thrust (newtons): `x_k = f_k + G_k u`, cost
+/// `0.5 u' H u + q' u` (up to a constant, without the slacks' terms), box
+/// `lb <= u <= ub`.
+struct Condensed {
+    f: Vec<State>,
+    g: Vec<nalgebra::DMatrix<f64>>,
+    h: nalgebra::DMatrix<f64>,
+    q: nalgebra::DVector<f64>,
+    lb: nalgebra::DVector<f64>,
+    ub: nalgebra::DVector<f64>,
+}
+
+fn condense(d: &QpData) -> Condensed {
+    use nalgebra::{DMatrix, DVector};
+    let n = d.n;
+    let nu = 6 * n;
+    let mut f = vec![d.dx0];
+    let mut g = vec![DMatrix::<f64>::zeros(8, nu)];
+    for k in 0..n {
+        let ak = DMatrix::from_column_slice(8, 8, d.a[k].as_slice());
+        let mut gk = &ak * &g[k];
+        gk.view_mut((0, 6 * k), (8, 6))
+            .copy_from(&DMatrix::from_column_slice(8, 6, d.b[k].as_slice()));
+        f.push(d.a[k] * f[k] + d.c[k]);
+        g.push(gk);
+    }
+    let mut h = DMatrix::<f64>::zeros(nu, nu);
+    let mut q = DVector::<f64>::zeros(nu);
+    for k in 0..=n {
+        let qg = DMatrix::from_fn(8, nu, |i, j| d.q_diag[k][i] * g[k][(i, j)]);
+        h += g[k].transpose() * qg;
+        let lin = d.q_diag[k].component_mul(&f[k]) + d.q_lin[k];
+        q += g[k].transpose() * DVector::from_column_slice(lin.as_slice());
+    }
+    let (mut lb, mut ub) = (DVector::zeros(nu), DVector::zeros(nu));
+    for k in 0..n {
+        for i in 0..6 {
+            h[(6 * k + i, 6 * k + i)] += d.r_diag[k][i];
+            q[6 * k + i] += d.r_lin[k][i];
+            lb[6 * k + i] = d.u_lb[k][i];
+            ub[6 * k + i] = d.u_ub[k][i];
+        }
+    }
+    Condensed { f, g, h, q, lb, ub }
+}
+
+/// The optimality conditions of `d` (velocity box inactive) at a solution
+/// `sol` with the terminal cone on its boundary (`|e| = r`, slack zero), in
+/// the condensed thrust (independent of either solver): the cone's multiplier
+/// `nu` fitted by least squares to the stationarity of the free thrusts
+/// (`grad J + nu grad |e| = 0` there), then `[nu, the stationarity residual
+/// over max(1, |grad J|), the worst wrong-signed bound multiplier over the same
+/// scale, the worst bound violation over u_max]`.
+fn cone_boundary_kkt(d: &QpData, sol: &QpSolution) -> [f64; 4] {
+    use nalgebra::DVector;
+    let c = condense(d);
+    let nu = 6 * d.n;
+    let u = DVector::from_fn(nu, |i, _| sol.du[i / 6][i % 6]);
+    let x = DVector::from_column_slice(c.f[d.n].as_slice()) + &c.g[d.n] * &u;
+    let e = d
+        .term_scale
+        .component_mul(&(d.term_center - State::from_column_slice(x.as_slice())));
+    // grad_u |e| = G_N' (-W e / |e|).
+    let w_e = DVector::from_fn(8, |i, _| -d.term_scale[i] * e[i] / e.norm());
+    let v = c.g[d.n].transpose() * w_e;
+    let grad = &c.h * &u + &c.q;
+    // At a bound within 1e-9 u_max (rounding), the thrust is held there.
+    let at = |i: usize| {
+        if u[i] >= c.ub[i] - 1e-9 * U_MAX {
+            1
+        } else if u[i] <= c.lb[i] + 1e-9 * U_MAX {
+            -1
+        } else {
+            0
+        }
+    };
+    let free: Vec<usize> = (0..nu).filter(|&i| at(i) == 0).collect();
+    let (gv, vv) = free.iter().fold((0.0, 0.0), |(a, b), &i| {
+        (a + grad[i] * v[i], b + v[i] * v[i])
+    });
+    let mult = -gv / vv;
+    let scale = grad.amax().max(1.0);
+    let full = &grad + &v * mult;
+    let (mut stat, mut sign, mut box_viol) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for i in 0..nu {
+        match at(i) {
+            0 => stat = stat.max(full[i].abs() / scale),
+            // Upper bound held: its multiplier -full[i] >= 0.
+            1 => sign = sign.max(full[i] / scale),
+            _ => sign = sign.max(-full[i] / scale),
+        }
+        box_viol = box_viol
+            .max((u[i] - c.ub[i]) / U_MAX)
+            .max((c.lb[i] - u[i]) / U_MAX);
+    }
+    [mult, stat, sign, box_viol]
 }
 
 /// The random QP of `kind` with the velocity box and the terminal cone widened

@@ -1,13 +1,11 @@
 //! Active-set Newton for a QP that differs from the last one solved by one SQP
 //! step: the thrust bounds active at the last solution are held as equalities
-//! (their columns eliminated from B), the terminal cone is taken as inactive or
-//! in its penalty regime (slack > 0: the smooth cost l1 s + l2 s^2 of
-//! s = |e| - r, Newton on its exact Hessian), and the equality-constrained QP is
-//! solved by Riccati passes. The result is accepted only if it meets the QP's
-//! optimality conditions (free thrusts inside their box, the held ones'
-//! multipliers of the right sign, velocity box inactive, cone regime
-//! consistent); the set is corrected a few times, else the caller runs the
-//! interior point.
+//! (their columns eliminated from B), the terminal cone is taken in one of its
+//! three regimes ([`Cone`]), and the equality-constrained QP is solved by
+//! Riccati passes. The result is accepted only if it meets the QP's optimality
+//! conditions (free thrusts inside their box, the held ones' multipliers of the
+//! right sign, velocity box inactive, the cone's regime consistent); the set is
+//! corrected a few times, else the caller runs the interior point.
 
 use super::cache::RiccatiCache;
 use super::{Mat8, Mat86};
@@ -15,46 +13,87 @@ use crate::model::State;
 use crate::nmpc::qp::{QpData, VEL};
 use crate::thrusters::Thrust;
 
+/// The terminal cone `|e| <= r + s`, `e = W (c - x_N)`, with its slack's cost
+/// `l1 s + l2 s^2`, held in one regime.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cone {
+    /// Strictly inside: multiplier zero, no terminal term.
+    Inactive,
+    /// On the boundary with a zero slack: `|e| = r` held as an equality (an
+    /// SQP step on it, `x_N` affine in its multiplier), `mult` the multiplier
+    /// of the last step; a solution needs `0 <= mult <= l1`.
+    Boundary { mult: f64 },
+    /// Outside, slack `s = |e| - r > 0`: the smooth cost `l1 s + l2 s^2`,
+    /// Newton on its exact Hessian.
+    Penalty,
+}
+
 /// Which inequalities are held active.
 #[derive(Debug, Clone)]
 pub struct ActiveSet {
     /// Per stage and thruster: 1 at the upper bound, -1 at the lower, 0 free.
     pub thrust: Vec<[i8; 6]>,
-    /// The terminal cone in its penalty regime (slack > 0).
-    pub cone_penalty: bool,
+    pub cone: Cone,
     /// Whether the set describes a solution (the last solve's).
     pub ready: bool,
     /// Scratch: B with the held columns zeroed.
     b_free: Vec<Mat86>,
+    /// Scratch, cone on its boundary: the step with the cone's multiplier zero
+    /// (thrust, states, dynamics multipliers), kept while a second Riccati
+    /// pass gives the step per unit multiplier.
+    step_u: Vec<Thrust>,
+    step_x: Vec<State>,
+    step_y: Vec<State>,
 }
 
 impl ActiveSet {
     /// Everything free, the cone inactive: the set of an unconstrained solution.
     pub fn clear(&mut self) {
         self.thrust.iter_mut().for_each(|t| *t = [0; 6]);
-        self.cone_penalty = false;
+        self.cone = Cone::Inactive;
     }
 
     pub fn new(n: usize) -> Self {
         Self {
             thrust: vec![[0; 6]; n],
-            cone_penalty: false,
+            cone: Cone::Inactive,
             ready: false,
             b_free: vec![Mat86::zeros(); n],
+            step_u: vec![Thrust::zeros(); n],
+            step_x: vec![State::zeros(); n + 1],
+            step_y: vec![State::zeros(); n],
         }
     }
 }
 
-/// Newton steps per set (the cone's penalty converges in 2-4 from the last
-/// solution), and sets tried per solve (the first and up to three corrections).
+/// Newton steps per set (the cone's penalty and boundary regimes converge in
+/// 2-4 from the last solution), and sets tried per solve (the first and up to
+/// three corrections).
 const MAX_NEWTON: usize = 8;
 const MAX_SETS: usize = 4;
 
+/// `|e|`, its gradient in `x_N` (`-W e / |e|`) and the Hessian of `|e|`
+/// (`W (I - e e' / |e|^2) W / |e|`) at `xn`; `None` at `e = 0` (or not finite),
+/// where the norm has no gradient.
+fn cone_norm(d: &QpData, xn: &State) -> Option<(f64, State, Mat8)> {
+    let w = &d.term_scale;
+    let e = w.component_mul(&(d.term_center - xn));
+    let ne = e.norm();
+    if !(ne > 0.0 && ne.is_finite()) {
+        return None;
+    }
+    let eh = e / ne;
+    let wm = Mat8::from_diagonal(w);
+    let hess = wm * (Mat8::identity() - eh * eh.transpose()) * wm / ne;
+    Some((ne, -w.component_mul(&eh), hess))
+}
+
 impl RiccatiCache {
     /// The active set of the interior-point solution in `pt`: a bound is active
-    /// where its multiplier exceeds its slack (a warm `load` keeps both).
-    /// False where a velocity row is active or the cone sits on its boundary
-    /// with a zero slack: the Newton here models neither.
+    /// where its multiplier exceeds its slack (a warm `load` keeps both); the
+    /// cone on its boundary where its multiplier exceeds its slack with the
+    /// terminal slack zero, starting from that multiplier. False where a
+    /// velocity row is active: the Newton here does not model the box.
     pub fn guess_active_set(&self, set: &mut ActiveSet) -> bool {
         let pt = &self.pt;
         for k in 0..self.n {
@@ -73,10 +112,14 @@ impl RiccatiCache {
                 return false;
             }
         }
-        set.cone_penalty = pt.st > 1e-9;
-        if !set.cone_penalty && pt.zc[0] > pt.sc[0] {
-            return false;
-        }
+        // zc[0] is the multiplier of |e| <= r + s (with the slack's, l1).
+        set.cone = if pt.st > 1e-9 {
+            Cone::Penalty
+        } else if pt.zc[0] > pt.sc[0] {
+            Cone::Boundary { mult: pt.zc[0] }
+        } else {
+            Cone::Inactive
+        };
         true
     }
 
@@ -87,15 +130,14 @@ impl RiccatiCache {
     pub fn solve_active_set(&mut self, d: &QpData, set: &mut ActiveSet) -> Option<u32> {
         let mut factorisations = 0;
         for _ in 0..MAX_SETS {
-            let converged = self.newton_on_set(d, set, &mut factorisations)?;
-            if !converged {
+            if !self.newton_on_set(d, set, &mut factorisations)? {
                 return None;
             }
             if self.correct_set(d, set)? {
                 // Optimal on this set.
                 let n = self.n;
                 let e = d.term_scale.component_mul(&(d.term_center - self.pt.x[n]));
-                self.pt.st = if set.cone_penalty {
+                self.pt.st = if set.cone == Cone::Penalty {
                     e.norm() - d.term_radius
                 } else {
                     0.0
@@ -108,9 +150,10 @@ impl RiccatiCache {
     }
 
     /// Newton on the equality-constrained QP of `set`, counting factorisations
-    /// in `f`: `Some(true)` converged, `Some(false)` not (the cone left its
-    /// penalty regime, or 8 steps), `None` a factor not positive definite or a
-    /// non-finite step.
+    /// in `f`: `Some(true)` converged, `Some(false)` not in 8 steps, `None` a
+    /// factor not positive definite, a non-finite step or the cone's norm
+    /// without a gradient. A penalty step that ends inside the cone goes on
+    /// with the cone on its boundary (multiplier l1, where the regimes meet).
     fn newton_on_set(&mut self, d: &QpData, set: &mut ActiveSet, f: &mut u32) -> Option<bool> {
         let n = self.n;
         // Start from zero deltas.
@@ -128,53 +171,32 @@ impl RiccatiCache {
         // The states' Hessian is the data's on every step (no state row is held).
         self.q_red.copy_from_slice(&d.q_diag);
         for _ in 0..MAX_NEWTON {
-            for k in 0..n {
-                let (u, x, xn) = (&self.pt.u[k], &self.pt.x[k], &self.pt.x[k + 1]);
-                let mut r = self.r_diag[k];
-                let mut g = self.r_diag[k].component_mul(u) + self.r_lin[k];
-                let mut y = xn - d.a[k] * x - self.b[k] * u - d.c[k];
-                for i in 0..6 {
-                    let held = set.thrust[k][i];
-                    if held != 0 {
-                        let bound = if held > 0 {
-                            self.u_ub[k][i]
-                        } else {
-                            self.u_lb[k][i]
-                        };
-                        // du_i = bound - u_i, moved into the dynamics' offset.
-                        let step = bound - u[i];
-                        r[i] = 1.0;
-                        g[i] = -step;
-                        y -= self.b[k].column(i) * step;
-                    }
-                }
-                self.r_red[k] = r;
-                self.g_u[k] = g;
-                self.res.y[k] = y;
-            }
-            for k in 1..n {
-                self.g_x[k] = d.q_diag[k].component_mul(&self.pt.x[k]) + d.q_lin[k];
-            }
+            self.held_stage_terms(d, set);
             let xn = self.pt.x[n];
             let mut pn = Mat8::from_diagonal(&d.q_diag[n]);
             let mut gn = d.q_diag[n].component_mul(&xn) + d.q_lin[n];
-            if set.cone_penalty {
-                let w = &d.term_scale;
-                let e = w.component_mul(&(d.term_center - xn));
-                let ne = e.norm();
+            // On the boundary: the norm's gradient and the gap |e| - r (finite:
+            // `cone_norm` checked the norm).
+            let mut boundary = None;
+            if set.cone != Cone::Inactive {
+                let (ne, g, hess) = cone_norm(d, &xn)?;
                 let s = ne - d.term_radius;
-                // Out of the penalty regime (or not finite): not converged on it.
-                if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                    return Some(false);
+                if set.cone == Cone::Penalty && s <= 0.0 {
+                    set.cone = Cone::Boundary { mult: d.term_l1 };
                 }
-                let z = d.term_l1 + 2.0 * d.term_l2 * s;
-                // grad |e| = -W e / |e|; Hessian W (I - e e' / |e|^2) W / |e|.
-                let g = -w.component_mul(&e) / ne;
-                gn += g * z;
-                let eh = e / ne;
-                let proj = Mat8::identity() - eh * eh.transpose();
-                let wm = Mat8::from_diagonal(w);
-                pn += wm * proj * wm * (z / ne) + g * g.transpose() * (2.0 * d.term_l2);
+                match set.cone {
+                    Cone::Penalty => {
+                        let z = d.term_l1 + 2.0 * d.term_l2 * s;
+                        gn += g * z;
+                        pn += hess * z + g * g.transpose() * (2.0 * d.term_l2);
+                    }
+                    Cone::Boundary { mult } => {
+                        // The Lagrangian's Hessian at the last multiplier.
+                        pn += hess * mult.max(0.0);
+                        boundary = Some((g, s));
+                    }
+                    Cone::Inactive => {}
+                }
             }
             self.p_mat[n] = pn;
             self.p_vec[n] = gn;
@@ -182,6 +204,9 @@ impl RiccatiCache {
             let ok = self.factor(d);
             if ok {
                 self.riccati_pass(d);
+                if let Some((g, gap)) = boundary {
+                    self.boundary_step(d, set, &g, gap);
+                }
             }
             std::mem::swap(&mut self.b, &mut set.b_free);
             *f += 1;
@@ -202,18 +227,79 @@ impl RiccatiCache {
                 return None;
             }
             // Quadratic on this set: one step is exact. With the cone's
-            // penalty, until the Newton step is at rounding.
-            if !set.cone_penalty || size <= 1e-12 * (1.0 + self.norm_h) {
+            // penalty or boundary, until the Newton step is at rounding.
+            if set.cone == Cone::Inactive || size <= 1e-12 * (1.0 + self.norm_h) {
                 return Some(true);
             }
         }
         Some(false)
     }
 
+    /// The stage terms of one Newton step on `set` at `pt`: reduced thrust
+    /// Hessians and gradients (a held thrust's step `bound - u_i` through a
+    /// unit Hessian, moved into the dynamics' offset) and the states' gradients.
+    fn held_stage_terms(&mut self, d: &QpData, set: &ActiveSet) {
+        let n = self.n;
+        for k in 0..n {
+            let (u, x, xn) = (&self.pt.u[k], &self.pt.x[k], &self.pt.x[k + 1]);
+            let mut r = self.r_diag[k];
+            let mut g = self.r_diag[k].component_mul(u) + self.r_lin[k];
+            let mut y = xn - d.a[k] * x - self.b[k] * u - d.c[k];
+            for i in 0..6 {
+                let held = set.thrust[k][i];
+                if held != 0 {
+                    let bound = if held > 0 {
+                        self.u_ub[k][i]
+                    } else {
+                        self.u_lb[k][i]
+                    };
+                    let step = bound - u[i];
+                    r[i] = 1.0;
+                    g[i] = -step;
+                    y -= self.b[k].column(i) * step;
+                }
+            }
+            self.r_red[k] = r;
+            self.g_u[k] = g;
+            self.res.y[k] = y;
+        }
+        for k in 1..n {
+            self.g_x[k] = d.q_diag[k].component_mul(&self.pt.x[k]) + d.q_lin[k];
+        }
+    }
+
+    /// With the cone on its boundary, after the pass of one Newton step (its
+    /// direction in `dir`, the cone's multiplier taken as zero): the step is
+    /// affine in the multiplier `nu` (terminal gradient `+ nu g`, `g` the
+    /// norm's gradient), so a second pass on the same factors with `g` alone
+    /// gives the step per unit `nu`, and `nu` is chosen so that the step meets
+    /// the linearised equality `gap + g' dx_N = 0`. Leaves the combined step in
+    /// `dir` and `nu` in `set.cone` (non-finite where `g' dx_N(g) = 0`; the
+    /// caller's finiteness check of the step catches it).
+    fn boundary_step(&mut self, d: &QpData, set: &mut ActiveSet, g: &State, gap: f64) {
+        let n = self.n;
+        set.step_u.copy_from_slice(&self.dir.u);
+        set.step_x.copy_from_slice(&self.dir.x);
+        set.step_y.copy_from_slice(&self.dir.y);
+        self.g_u.iter_mut().for_each(|v| v.fill(0.0));
+        self.g_x.iter_mut().for_each(|v| v.fill(0.0));
+        self.res.y.iter_mut().for_each(|v| v.fill(0.0));
+        self.p_vec[n] = *g;
+        self.riccati_pass(d);
+        let nu = -(gap + g.dot(&set.step_x[n])) / g.dot(&self.dir.x[n]);
+        for k in 0..n {
+            self.dir.u[k] = set.step_u[k] + self.dir.u[k] * nu;
+            self.dir.x[k + 1] = set.step_x[k + 1] + self.dir.x[k + 1] * nu;
+            self.dir.y[k] = set.step_y[k] + self.dir.y[k] * nu;
+        }
+        set.cone = Cone::Boundary { mult: nu };
+    }
+
     /// Check the optimality conditions at `pt` on `set`; true if they hold,
     /// else the set is corrected (violated bounds held, wrong-signed ones
-    /// freed, the cone's regime flipped) and false returned; `None` where the
-    /// velocity box would bind (not modelled here).
+    /// freed, the cone moved to the regime its position or multiplier calls
+    /// for) and false returned; `None` where the velocity box would bind (not
+    /// modelled here).
     fn correct_set(&self, d: &QpData, set: &mut ActiveSet) -> Option<bool> {
         let n = self.n;
         let pt = &self.pt;
@@ -256,10 +342,19 @@ impl RiccatiCache {
                 }
             }
         }
+        // The cone's multiplier is in the cost's units; its range [0, l1]
+        // with the same relative room as the thrusts'.
         let e = d.term_scale.component_mul(&(d.term_center - pt.x[n]));
-        let inside = e.norm() <= d.term_radius;
-        if set.cone_penalty == inside {
-            set.cone_penalty = !inside;
+        let (r, l1) = (d.term_radius, d.term_l1);
+        let moved = match set.cone {
+            Cone::Inactive if e.norm() > r * (1.0 + tol) => Cone::Boundary { mult: 0.0 },
+            Cone::Penalty if e.norm() <= r => Cone::Boundary { mult: l1 },
+            Cone::Boundary { mult } if mult < -tol * (1.0 + mult.abs()) => Cone::Inactive,
+            Cone::Boundary { mult } if mult > l1 + tol * (1.0 + l1) => Cone::Penalty,
+            held => held,
+        };
+        if moved != set.cone {
+            set.cone = moved;
             ok = false;
         }
         Some(ok)
