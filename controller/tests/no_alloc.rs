@@ -1,9 +1,12 @@
 //! The hot path allocates nothing (issue #6): a counting global allocator
 //! around full `Nmpc::solve` calls on the Riccati path after a warm-up solve,
-//! with and without the active-set Newton.
+//! with and without the active-set Newton, and around every tick of the
+//! controller in the Case I closed loop.
 
+use controller::docking::{ControllerKind, DockingController};
 use controller::nmpc::{Nmpc, NmpcSettings, QpSolverKind};
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
+use controller::scenario::Scenario;
 use controller::{State, Thrust, Uuv};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -98,6 +101,43 @@ fn riccati_sqp_solve_allocates_nothing() {
             by_active_set > 0,
             qp_active_set,
             "N = {horizon}: {by_active_set}"
+        );
+    }
+}
+
+/// The whole controller tick allocates nothing: the Case I closed loop on
+/// quantized feedback (the paper's), ETQMPC and periodic MPC, every tick of the
+/// 20 s after the first solve, with the per-solve history off (as in the FMU).
+/// These runs reach every path of the active-set Newton, the terminal cone on
+/// its boundary included (429 boundary steps in the ETQMPC run, 1231 in MPC's,
+/// counted once with a temporary print), and the interior point's.
+#[test]
+fn closed_loop_ticks_allocate_nothing() {
+    let scenario = Scenario::case(1).unwrap();
+    let plant = scenario.controller.uuv().unwrap();
+    for kind in [ControllerKind::Etqmpc, ControllerKind::Mpc] {
+        let x0 = State::from(scenario.uuv0);
+        let mut ctrl =
+            DockingController::new(kind, &scenario.controller, &x0, &scenario.dock).unwrap();
+        ctrl.set_history(false);
+        let mut x = x0;
+        let mut after_first = false;
+        for k in 0..scenario.steps() {
+            let t = k as f64 * scenario.dt();
+            let dock = scenario.dock_state(t);
+            let before = allocated();
+            let out = ctrl.step(t, &x, &dock);
+            let bytes = allocated() - before;
+            if after_first {
+                assert_eq!(bytes, 0, "{kind:?} tick {k}: {bytes} bytes");
+            }
+            after_first |= out.triggered();
+            x = plant.rk4(&x, &out.thrust, &scenario.disturbance(&x), scenario.dt());
+        }
+        assert!(
+            ctrl.stats().solves > 500,
+            "{kind:?}: {}",
+            ctrl.stats().solves
         );
     }
 }
