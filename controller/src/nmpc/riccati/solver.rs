@@ -79,8 +79,10 @@ impl RiccatiQp {
     /// active set; where it does not verify, or no set can be guessed, the
     /// interior point starts cold. (The attempt overwrites only the primal
     /// point and the dynamics multipliers, so a warm restart would be possible:
-    /// measured 6.75 instead of 7.0 later-QP iterations per Case I ETQMPC solve,
-    /// too little to be worth moving every quantized result.)
+    /// measured 6.75 instead of 7.0 later-QP iterations per Case I ETQMPC solve
+    /// before the Newton modelled the cone's boundary, which left it fewer
+    /// failures to restart after: too little to be worth moving every quantized
+    /// result.)
     pub fn solve_warm(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
         if self.active_set && (self.set.ready || self.warm_ready) && self.check(data).is_none() {
             let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
