@@ -255,8 +255,8 @@ def run(args):
     duration = first["duration"]
     runs = merge_closed_loop_runs(runs_of["ours"], duration)
     portable = merge_closed_loop_runs(runs_of["portable"], duration) if args.bin_portable else None
-    ac = median_acados_run(runs_of["acados_exact"])
-    acq = median_acados_run(runs_of["acados_quantized"])
+    ac = median_run(runs_of["acados_exact"], "solver_cpu_s_per_sim_s")
+    acq = median_run(runs_of["acados_quantized"], "solver_cpu_s_per_sim_s")
     # The p99 target at N = 100 with the constraints the closed loop activates
     # (the replay above activates none): Case I run at N = 100, wall time per
     # solve; one run each, the two settings back to back.
@@ -324,28 +324,26 @@ TIMED_KEYS = ("controller_cpu_s_per_sim_s", "controller_wall_s_per_sim_s", "solv
               "non_solve_wall_s_per_sim_s", "setup_cpu_s", "whole_run_wall_s")
 
 
+def median_run(runs, key):
+    """The run with the median `key` (a copy), with `reps` and every run's `key` as `<key>_runs`."""
+    runs = sorted(runs, key=lambda r: r[key])
+    pick = dict(runs[len(runs) // 2])
+    pick["reps"] = len(runs)
+    pick[f"{key}_runs"] = [r[key] for r in runs]
+    return pick
+
+
 def merge_closed_loop_runs(runs, duration):
     """One row per controller from single-rep `closed-loop` outputs (`runs` of each)."""
     merged = {}
     for label in runs[0]:
-        rows = sorted((r[label] for r in runs), key=lambda row: row["controller_cpu_s_per_sim_s"])
-        row = dict(rows[len(rows) // 2])
+        rows = [r[label] for r in runs]
+        row = median_run(rows, "controller_cpu_s_per_sim_s")
         for key in TIMED_KEYS:
             row[key] = float(np.median([r[key] for r in rows]))
         row["realtime_factor"] = duration / row["whole_run_wall_s"]
-        row["reps"] = len(rows)
-        row["controller_cpu_s_per_sim_s_runs"] = [r["controller_cpu_s_per_sim_s"] for r in rows]
         merged[label] = row
     return merged
-
-
-def median_acados_run(runs):
-    """acados' run with the median CPU per simulated second, with every run's figure."""
-    runs = sorted(runs, key=lambda r: r["solver_cpu_s_per_sim_s"])
-    pick = dict(runs[len(runs) // 2])
-    pick["reps"] = len(runs)
-    pick["solver_cpu_s_per_sim_s_runs"] = [r["solver_cpu_s_per_sim_s"] for r in runs]
-    return pick
 
 
 def machine():

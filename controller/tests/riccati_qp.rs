@@ -195,7 +195,7 @@ fn viol(d: &QpData, s: &QpSolution) -> f64 {
                 .max(d.v_lb[k][c] - sv - x);
         }
     }
-    let e = d.term_scale.component_mul(&(d.term_center - s.dx[d.n]));
+    let e = d.terminal_error(&s.dx[d.n]);
     v.max(-s.st)
         .max((e.norm() - d.term_radius - s.st) / d.term_radius.max(1.0))
 }
@@ -452,11 +452,27 @@ fn warm_start_solves_the_next_sqp_qp() {
     );
 }
 
-/// Solve `d` cold with `rc`, then the QP of the next SQP iteration
-/// ([`next_sqp_qp`]); with `moved`, its targets moved at every stage by up to
-/// 2 cm (or rad, m/s), farther from the last QP than one SQP step. `None` if
-/// `d` is not solved.
-fn solve_then_next(rc: &mut RiccatiQp, d: &QpData, moved: Option<&mut Rng>) -> Option<QpData> {
+/// The QP of the next SQP iteration after `d` ([`next_sqp_qp`]) and its
+/// `solve_warm` and Clarabel solutions: the former's status and whether the
+/// active-set Newton gave it.
+struct Answers {
+    e: QpData,
+    sa: QpSolution,
+    status: QpStatus,
+    sc: QpSolution,
+    by_newton: bool,
+}
+
+/// Solve `d` cold with `rc`, then the next SQP iteration's QP with
+/// `solve_warm` and with Clarabel; with `moved`, that QP's targets moved at
+/// every stage by up to 2 cm (or rad, m/s), farther from the last QP than one
+/// SQP step. `None` unless all three solved.
+fn answers_on_the_next_qp(
+    rc: &mut RiccatiQp,
+    st: &NmpcSettings,
+    d: &QpData,
+    moved: Option<&mut Rng>,
+) -> Option<Answers> {
     let mut s1 = QpSolution::new(d.n);
     if !rc.solve(d, &mut s1).solved() {
         return None;
@@ -468,32 +484,18 @@ fn solve_then_next(rc: &mut RiccatiQp, d: &QpData, moved: Option<&mut Rng>) -> O
             e.q_lin[k] -= e.q_diag[k].component_mul(&shift);
         }
     }
-    Some(e)
-}
-
-/// `solve_warm`'s and Clarabel's solutions of `e`, the former's status and
-/// whether the active-set Newton gave it.
-struct Answers {
-    sa: QpSolution,
-    status: QpStatus,
-    sc: QpSolution,
-    by_newton: bool,
-}
-
-/// [`Answers`] for `e` after `rc` solved the QP before it; `None` unless both
-/// solved.
-fn warm_and_clarabel(rc: &mut RiccatiQp, st: &NmpcSettings, e: &QpData) -> Option<Answers> {
     let mut cl = ClarabelQp::new(st);
-    cl.setup(e).unwrap();
+    cl.setup(&e).unwrap();
     let (mut sa, mut sc) = (QpSolution::new(e.n), QpSolution::new(e.n));
     let before = rc.active_set_solves();
-    let oa = rc.solve_warm(e, &mut sa);
-    let oc = cl.solve(e, &mut sc);
+    let oa = rc.solve_warm(&e, &mut sa);
+    let oc = cl.solve(&e, &mut sc);
     (oa.solved() && oc.solved()).then(|| Answers {
         sa,
         status: oa.status,
         sc,
         by_newton: rc.active_set_solves() > before,
+        e,
     })
 }
 
@@ -520,22 +522,26 @@ fn active_set_solves_the_next_sqp_qp() {
         let mut rc = RiccatiQp::new(&st);
         // Every third QP farther from the last one: the last active set is
         // partly wrong and has to be corrected (or the interior point takes over).
-        let Some(e) = solve_then_next(&mut rc, &d, (case % 3 == 1).then_some(&mut rng)) else {
+        let moved = (case % 3 == 1).then_some(&mut rng);
+        let Some(Answers {
+            e,
+            sa,
+            sc,
+            status,
+            by_newton: newton,
+        }) = answers_on_the_next_qp(&mut rc, &st, &d, moved)
+        else {
             continue;
         };
-        let Some(ans) = warm_and_clarabel(&mut rc, &st, &e) else {
-            continue;
-        };
-        let (sa, sc) = (ans.sa, ans.sc);
         compared += 1;
         as_good_as_clarabel(
             &e,
             &sa,
-            ans.status,
+            status,
             &sc,
             &format!("case {case} N = {n} {kind:?}"),
         );
-        if !ans.by_newton {
+        if !newton {
             continue;
         }
         by_newton += 1;
@@ -594,51 +600,45 @@ fn active_set_holds_the_cone_on_its_boundary() {
         if !rc.solve(&d, &mut free).solved() {
             continue;
         }
-        let e = d.term_scale.component_mul(&(d.term_center - free.dx[n]));
-        d.term_radius = e.norm() * (0.3 + 0.6 * rng.uniform());
+        d.term_radius = d.terminal_error(&free.dx[n]).norm() * (0.3 + 0.6 * rng.uniform());
         // Every second QP farther from the last one: the cone may leave its
         // boundary or move onto it from the last regime.
-        let Some(e) = solve_then_next(&mut rc, &d, (case % 2 == 1).then_some(&mut rng)) else {
+        let moved = (case % 2 == 1).then_some(&mut rng);
+        let Some(Answers {
+            e,
+            sa,
+            sc,
+            by_newton: newton,
+            ..
+        }) = answers_on_the_next_qp(&mut rc, &st, &d, moved)
+        else {
             continue;
         };
-        let Some(ans) = warm_and_clarabel(&mut rc, &st, &e) else {
-            continue;
-        };
-        let (sa, sc) = (ans.sa, ans.sc);
         compared += 1;
-        if !ans.by_newton {
+        if !newton {
             continue;
         }
         by_newton += 1;
-        let ne = e
-            .term_scale
-            .component_mul(&(e.term_center - sa.dx[n]))
-            .norm();
+        let ne = e.terminal_error(&sa.dx[n]).norm();
         if !(sa.st == 0.0 && ne > e.term_radius * (1.0 - 1e-6)) {
             continue;
         }
         on_boundary += 1;
-        let held = (0..n).any(|k| {
-            (0..6).any(|i| {
-                sa.du[k][i] >= e.u_ub[k][i] - 1e-9 * U_MAX
-                    || sa.du[k][i] <= e.u_lb[k][i] + 1e-9 * U_MAX
-            })
-        });
-        with_bounds += usize::from(held);
-        let [mult, stat, sign, box_viol] = cone_boundary_kkt(&e, &sa);
+        let kkt = cone_boundary_kkt(&e, &sa);
+        with_bounds += usize::from(kkt.held > 0);
         let (j, jc) = (e.objective(&sa), e.objective(&sc));
         let this = [
             (ne - e.term_radius).abs() / e.term_radius.max(1.0),
-            stat,
-            sign,
-            box_viol,
+            kkt.stationarity,
+            kkt.wrong_sign,
+            kkt.box_violation,
             (j - jc) / jc.abs().max(1.0),
         ];
         for (w, t) in worst.iter_mut().zip(this) {
             *w = w.max(t);
         }
-        mult_lo = mult_lo.min(mult);
-        mult_hi = mult_hi.max(mult);
+        mult_lo = mult_lo.min(kkt.mult);
+        mult_hi = mult_hi.max(kkt.mult);
     }
     eprintln!(
         "{compared} compared, {by_newton} by the active-set Newton, {on_boundary} of them on \
@@ -655,17 +655,13 @@ fn active_set_holds_the_cone_on_its_boundary() {
     // the multiplier's effect, 1e-6 and more.
     assert!(compared >= 250 && by_newton >= 200 && on_boundary >= 120 && with_bounds >= 50);
     assert!(worst[..4].iter().all(|w| *w < 1e-12), "{worst:?}");
-    assert!(mult_lo >= 0.0 && mult_hi <= st_l1(), "{mult_lo} {mult_hi}");
+    let l1 = settings(1).terminal_slack_linear;
+    assert!(mult_lo >= 0.0 && mult_hi <= l1, "{mult_lo} {mult_hi}");
     assert!(
         worst[4] < 1e-7,
         "objective above Clarabel's by {:.1e}",
         worst[4]
     );
-}
-
-/// The terminal slack's linear weight, the cone multiplier's upper end.
-fn st_l1() -> f64 {
-    settings(1).terminal_slack_linear
 }
 
 /// Non-finite data is an error for both, never a NaN plan.
@@ -823,22 +819,30 @@ fn condense(d: &QpData) -> Condensed {
     Condensed { f, g, h, q, lb, ub }
 }
 
+/// [`cone_boundary_kkt`]: the cone's multiplier `nu`, the stationarity
+/// residual of the free thrusts over max(1, |grad J|), the worst wrong-signed
+/// bound multiplier over the same scale, the worst bound violation over u_max,
+/// and how many thrusts are held at a bound (within 1e-9 u_max: rounding).
+struct ConeKkt {
+    mult: f64,
+    stationarity: f64,
+    wrong_sign: f64,
+    box_violation: f64,
+    held: usize,
+}
+
 /// The optimality conditions of `d` (velocity box inactive) at a solution
 /// `sol` with the terminal cone on its boundary (`|e| = r`, slack zero), in
-/// the condensed thrust (independent of either solver): the cone's multiplier
-/// `nu` fitted by least squares to the stationarity of the free thrusts
-/// (`grad J + nu grad |e| = 0` there), then `[nu, the stationarity residual
-/// over max(1, |grad J|), the worst wrong-signed bound multiplier over the same
-/// scale, the worst bound violation over u_max]`.
-fn cone_boundary_kkt(d: &QpData, sol: &QpSolution) -> [f64; 4] {
+/// the condensed thrust (independent of either solver), with the cone's
+/// multiplier `nu` fitted by least squares to the stationarity of the free
+/// thrusts (`grad J + nu grad |e| = 0` there).
+fn cone_boundary_kkt(d: &QpData, sol: &QpSolution) -> ConeKkt {
     use nalgebra::DVector;
     let c = condense(d);
     let nu = 6 * d.n;
     let u = DVector::from_fn(nu, |i, _| sol.du[i / 6][i % 6]);
     let x = DVector::from_column_slice(c.f[d.n].as_slice()) + &c.g[d.n] * &u;
-    let e = d
-        .term_scale
-        .component_mul(&(d.term_center - State::from_column_slice(x.as_slice())));
+    let e = d.terminal_error(&State::from_column_slice(x.as_slice()));
     // grad_u |e| = G_N' (-W e / |e|).
     let w_e = DVector::from_fn(8, |i, _| -d.term_scale[i] * e[i] / e.norm());
     let v = c.g[d.n].transpose() * w_e;
@@ -861,6 +865,7 @@ fn cone_boundary_kkt(d: &QpData, sol: &QpSolution) -> [f64; 4] {
     let scale = grad.amax().max(1.0);
     let full = &grad + &v * mult;
     let (mut stat, mut sign, mut box_viol) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let held = nu - free.len();
     for i in 0..nu {
         match at(i) {
             0 => stat = stat.max(full[i].abs() / scale),
@@ -872,7 +877,13 @@ fn cone_boundary_kkt(d: &QpData, sol: &QpSolution) -> [f64; 4] {
             .max((u[i] - c.ub[i]) / U_MAX)
             .max((c.lb[i] - u[i]) / U_MAX);
     }
-    [mult, stat, sign, box_viol]
+    ConeKkt {
+        mult,
+        stationarity: stat,
+        wrong_sign: sign,
+        box_violation: box_viol,
+        held,
+    }
 }
 
 /// The random QP of `kind` with the velocity box and the terminal cone widened

@@ -78,11 +78,10 @@ pub struct NmpcSettings {
     /// Riccati solver only: solve each QP after the first of an SQP solve by an
     /// active-set Newton from the last QP's active set (thrust bounds held,
     /// terminal cone inactive, on its boundary or in its penalty regime),
-    /// accepted only where it
-    /// meets the QP's optimality conditions, the interior point otherwise
-    /// (default true: Case I ETQMPC's controller CPU is 0.5-0.85x the interior
-    /// point's alone, paired runs of `make bench`; false gives the interior
-    /// point alone, as before the Newton).
+    /// accepted only where it meets the QP's optimality conditions, the
+    /// interior point otherwise (default true: Case I ETQMPC's controller CPU
+    /// is 0.5-0.85x the interior point's alone, paired runs of `make bench`;
+    /// false gives the interior point alone, as before the Newton).
     pub qp_active_set: bool,
 }
 

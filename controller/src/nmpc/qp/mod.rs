@@ -206,6 +206,12 @@ impl QpData {
             .all(|v| v.is_finite())
     }
 
+    /// The terminal set's scaled error `e = W (c - dx_N)` at a terminal state
+    /// delta `xn`: the set is `|e| <= radius + st`.
+    pub fn terminal_error(&self, xn: &State) -> State {
+        self.term_scale.component_mul(&(self.term_center - xn))
+    }
+
     /// The objective of the QP at a point.
     pub fn objective(&self, sol: &QpSolution) -> f64 {
         let mut j = 0.0;

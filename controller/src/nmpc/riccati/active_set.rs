@@ -33,6 +33,7 @@ pub enum Cone {
 pub struct ActiveSet {
     /// Per stage and thruster: 1 at the upper bound, -1 at the lower, 0 free.
     pub thrust: Vec<[i8; 6]>,
+    /// The terminal cone's regime (on the boundary with its last multiplier).
     pub cone: Cone,
     /// Whether the set describes a solution (the last solve's).
     pub ready: bool,
@@ -77,7 +78,7 @@ const MAX_SETS: usize = 4;
 /// where the norm has no gradient.
 fn cone_norm(d: &QpData, xn: &State) -> Option<(f64, State, Mat8)> {
     let w = &d.term_scale;
-    let e = w.component_mul(&(d.term_center - xn));
+    let e = d.terminal_error(xn);
     let ne = e.norm();
     if !(ne > 0.0 && ne.is_finite()) {
         return None;
@@ -135,10 +136,8 @@ impl RiccatiCache {
             }
             if self.correct_set(d, set)? {
                 // Optimal on this set.
-                let n = self.n;
-                let e = d.term_scale.component_mul(&(d.term_center - self.pt.x[n]));
                 self.pt.st = if set.cone == Cone::Penalty {
-                    e.norm() - d.term_radius
+                    d.terminal_error(&self.pt.x[self.n]).norm() - d.term_radius
                 } else {
                     0.0
                 };
@@ -344,11 +343,11 @@ impl RiccatiCache {
         }
         // The cone's multiplier is in the cost's units; its range [0, l1]
         // with the same relative room as the thrusts'.
-        let e = d.term_scale.component_mul(&(d.term_center - pt.x[n]));
+        let ne = d.terminal_error(&pt.x[n]).norm();
         let (r, l1) = (d.term_radius, d.term_l1);
         let moved = match set.cone {
-            Cone::Inactive if e.norm() > r * (1.0 + tol) => Cone::Boundary { mult: 0.0 },
-            Cone::Penalty if e.norm() <= r => Cone::Boundary { mult: l1 },
+            Cone::Inactive if ne > r * (1.0 + tol) => Cone::Boundary { mult: 0.0 },
+            Cone::Penalty if ne <= r => Cone::Boundary { mult: l1 },
             Cone::Boundary { mult } if mult < -tol * (1.0 + mult.abs()) => Cone::Inactive,
             Cone::Boundary { mult } if mult > l1 + tol * (1.0 + l1) => Cone::Penalty,
             held => held,

@@ -518,8 +518,7 @@ impl RiccatiCache {
                 pt.sv[k - 1][c] = (v - d.v_ub[k - 1][c]).max(d.v_lb[k - 1][c] - v).max(0.0);
             }
         }
-        let e = d.term_scale.component_mul(&(d.term_center - pt.x[n]));
-        pt.st = (e.norm() - d.term_radius).max(0.0);
+        pt.st = (d.terminal_error(&pt.x[n]).norm() - d.term_radius).max(0.0);
         self.residuals_at_zero_slacks(d);
         let (pt, res) = (&mut self.pt, &self.res);
         let lift = |v: &mut Vec12| v.iter_mut().for_each(|x| *x = x.max(1.0));

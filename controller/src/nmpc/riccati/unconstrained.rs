@@ -61,7 +61,7 @@ impl RiccatiCache {
                 }
             }
         }
-        let e = d.term_scale.component_mul(&(d.term_center - dir.x[self.n]));
-        e.norm() <= d.term_radius && dir.x.iter().flatten().all(|v| v.is_finite())
+        d.terminal_error(&dir.x[self.n]).norm() <= d.term_radius
+            && dir.x.iter().flatten().all(|v| v.is_finite())
     }
 }
