@@ -484,6 +484,22 @@ mod tests {
         }
     }
 
+    /// An RK4 step's Jacobians have the exact zeros that the Riccati
+    /// factorisation skips (`crate::sparse`): nothing depends on the position,
+    /// heave is decoupled, the thrusters split into two groups.
+    #[test]
+    fn rk4_jacobians_have_the_structural_zeros() {
+        let m = Uuv::default();
+        let tau_d = Wrench::new(50.0, -30.0, 20.0, 5.0);
+        let mut seed = 5;
+        for _ in 0..100 {
+            let (x, u) = random_point(&mut seed);
+            let (_, ax, bu) = m.rk4_with_jacobians(&x, &u, &tau_d, 0.01);
+            assert_eq!(ax.iter().filter(|v| **v == 0.0).count(), 38);
+            assert_eq!(bu.iter().filter(|v| **v == 0.0).count(), 20);
+        }
+    }
+
     /// Simulate 60 s under a constant generalised force; the slowest channel
     /// (heave, no linear damping) has a time constant below 3 s at these forces,
     /// so the transient has decayed by far more than 1e-6.

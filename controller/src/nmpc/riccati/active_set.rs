@@ -37,8 +37,9 @@ pub struct ActiveSet {
     pub cone: Cone,
     /// Whether the set describes a solution (the last solve's).
     pub ready: bool,
-    /// Scratch: B with the held columns zeroed.
+    /// Scratch: B with the held columns zeroed, and its column masks.
     b_free: Vec<Mat86>,
+    mask_b_free: Vec<[u8; 6]>,
     /// Scratch, cone on its boundary: the step with the cone's multiplier zero
     /// (thrust, states, dynamics multipliers), kept while a second Riccati
     /// pass gives the step per unit multiplier.
@@ -60,6 +61,7 @@ impl ActiveSet {
             cone: Cone::Inactive,
             ready: false,
             b_free: vec![Mat86::zeros(); n],
+            mask_b_free: vec![[0; 6]; n],
             step_u: vec![Thrust::zeros(); n],
             step_x: vec![State::zeros(); n + 1],
             step_y: vec![State::zeros(); n],
@@ -161,9 +163,11 @@ impl RiccatiCache {
         self.pt.u.iter_mut().for_each(|v| v.fill(0.0));
         for k in 0..n {
             set.b_free[k] = self.b[k];
+            set.mask_b_free[k] = self.mask_b[k];
             for i in 0..6 {
                 if set.thrust[k][i] != 0 {
                     set.b_free[k].column_mut(i).fill(0.0);
+                    set.mask_b_free[k][i] = 0;
                 }
             }
         }
@@ -200,6 +204,7 @@ impl RiccatiCache {
             self.p_mat[n] = pn;
             self.p_vec[n] = gn;
             std::mem::swap(&mut self.b, &mut set.b_free);
+            std::mem::swap(&mut self.mask_b, &mut set.mask_b_free);
             let ok = self.factor(d);
             if ok {
                 self.riccati_pass(d);
@@ -208,6 +213,7 @@ impl RiccatiCache {
                 }
             }
             std::mem::swap(&mut self.b, &mut set.b_free);
+            std::mem::swap(&mut self.mask_b, &mut set.mask_b_free);
             *f += 1;
             if !ok {
                 return None;

@@ -142,6 +142,10 @@ pub struct RiccatiCache {
     pub gain: Vec<Mat68>,
     pub feedforward: Vec<Thrust>,
     pub chol: Vec<Chol6>,
+    /// Nonzero rows of each column of `A_k` and of `B_k` (`sparse::column_masks`,
+    /// set with the data by the solver's `load`): the products skip the rest.
+    pub mask_a: Vec<[u8; 8]>,
+    pub mask_b: Vec<[u8; 6]>,
     /// Scales of the data for the relative stopping tests.
     pub norm_h: f64,
     pub norm_q: f64,
@@ -181,6 +185,8 @@ impl RiccatiCache {
             gain: vec![Mat68::zeros(); n],
             feedforward: vec![Thrust::zeros(); n],
             chol: vec![Chol6::default(); n],
+            mask_a: vec![[u8::MAX; 8]; n],
+            mask_b: vec![[u8::MAX; 6]; n],
             norm_h: 1.0,
             norm_q: 1.0,
         }

@@ -23,7 +23,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::cache::{Point, RiccatiCache};
-use super::{chol6, soc, Mat9, Vec12, Vec9};
+use super::{chol6, soc, sparse, Mat6, Mat68, Mat8, Mat86, Mat9, Vec12, Vec9};
 use crate::model::State;
 use crate::nmpc::qp::{QpData, VEL};
 use crate::thrusters::Thrust;
@@ -222,27 +222,60 @@ impl RiccatiCache {
 
     /// Backward Riccati recursion over the matrices: gains, cost-to-go and the
     /// Cholesky factors of `R + B' P B`. False if one is not positive definite.
+    ///
+    /// The products skip the exact zeros of `A_k` and `B_k` and are formed a
+    /// whole column at a time (`sparse`), each entry summed in the order of the
+    /// dense nalgebra product it replaces, so the factors are bit-identical to
+    /// `B' (P B)`, `(P B)' A`, `A' (P A) + hux' gain`. Only the lower triangle of
+    /// `R + B' P B` is formed (the Cholesky factor reads no more), and the
+    /// cost-to-go is formed transposed (it is symmetrised).
     pub fn factor(&mut self, d: &QpData) -> bool {
         for k in (0..self.n).rev() {
             let p = &self.p_mat[k + 1];
-            let a = &d.a[k];
-            let pb = p * self.b[k];
-            let mut huu = self.b[k].tr_mul(&pb);
+            let (a, b) = (&d.a[k], &self.b[k]);
+            let (ma, mb) = (self.mask_a[k], self.mask_b[k]);
+            let mut pb = Mat86::zeros();
+            for j in 0..6 {
+                let bj = b.column(j).into_owned();
+                pb.set_column(j, &sparse::combine(p, &bj, mb[j]));
+            }
+            let pb_t = pb.transpose();
+            let mut huu = Mat6::zeros();
             for i in 0..6 {
+                let row = sparse::combine_pairs(&pb_t, &b.column(i).into_owned(), mb[i]);
+                for j in 0..=i {
+                    huu[(i, j)] = row[j];
+                }
                 huu[(i, i)] += self.r_red[k][i];
             }
-            let hux = pb.tr_mul(a);
+            let mut hux = Mat68::zeros();
+            for j in 0..8 {
+                let aj = a.column(j).into_owned();
+                hux.set_column(j, &sparse::combine_pairs(&pb_t, &aj, ma[j]));
+            }
             let Some(chol) = chol6::factor(&huu) else {
                 return false;
             };
             let gain = -chol.solve(&hux);
             if k >= 1 {
-                let pa = p * a;
-                let mut pk = a.tr_mul(&pa) + hux.tr_mul(&gain);
-                for i in 0..8 {
-                    pk[(i, i)] += self.q_red[k][i];
+                let mut pa = Mat8::zeros();
+                for j in 0..8 {
+                    let aj = a.column(j).into_owned();
+                    pa.set_column(j, &sparse::combine(p, &aj, ma[j]));
                 }
-                self.p_mat[k] = (pk + pk.transpose()) * 0.5;
+                let pa_t = pa.transpose();
+                // `(A' P A + hux' gain)'`, column by column.
+                let mut pk_t = gain.transpose() * hux;
+                for i in 0..8 {
+                    let ai = a.column(i).into_owned();
+                    let row = sparse::combine_pairs(&pa_t, &ai, ma[i]);
+                    let col = row + pk_t.column(i);
+                    pk_t.set_column(i, &col);
+                }
+                for i in 0..8 {
+                    pk_t[(i, i)] += self.q_red[k][i];
+                }
+                self.p_mat[k] = (pk_t + pk_t.transpose()) * 0.5;
             }
             self.gain[k] = gain;
             self.chol[k] = chol;
@@ -552,5 +585,69 @@ impl RiccatiCache {
         }
         pt.zt0 = (d.term_l1 + 2.0 * d.term_l2 * pt.st - pt.zc[0]).max(1.0);
         pt.st0 = pt.st.max(1.0 / pt.zt0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Uuv;
+    use crate::nmpc::settings::NmpcSettings;
+
+    /// `factor` on the model's own (sparse) stage matrices gives exactly the
+    /// numbers of the dense recursion it replaces: the closed-loop results
+    /// depend on every bit of them.
+    #[test]
+    fn factor_equals_the_dense_recursion_exactly() {
+        let n = 12;
+        let settings = NmpcSettings {
+            horizon: n,
+            ..Default::default()
+        };
+        let model = Uuv::default();
+        let mut d = QpData::new(&settings);
+        let mut c = RiccatiCache::new(n);
+        let wave = |i: usize, s: f64| (i as f64 * s).sin();
+        for k in 0..n {
+            let x = State::from_fn(|i, _| {
+                wave(8 * k + i, 0.7) * [20.0, 20.0, 5.0, 3.0, 2.0, 1.5, 1.0, 0.8][i]
+            });
+            let u = Thrust::from_fn(|i, _| 400.0 * wave(6 * k + i, 1.3));
+            let (_, a, b) = model.rk4_with_jacobians(&x, &u, &Default::default(), 0.01);
+            d.a[k] = a;
+            c.b[k] = b * 400.0;
+            // A thrust held at a bound by the active-set Newton: its column is zero.
+            if k % 3 == 1 {
+                c.b[k].column_mut(k % 6).fill(0.0);
+            }
+            c.mask_a[k] = sparse::column_masks(&d.a[k]);
+            c.mask_b[k] = sparse::column_masks(&c.b[k]);
+            c.r_red[k] = Thrust::from_fn(|i, _| 1.0 + wave(k + i, 2.1).abs());
+            c.q_red[k] = State::from_fn(|i, _| 10.0 + 1e3 * wave(k + i, 0.9).abs());
+        }
+        let g = Mat8::from_fn(|i, j| wave(i * 8 + j, 0.37));
+        c.p_mat[n] = g * g.transpose() * 1e4 + Mat8::identity();
+        assert!(c.factor(&d));
+        let mut p = c.p_mat[n];
+        for k in (0..n).rev() {
+            // The recursion as it was written with nalgebra's dense products.
+            let (a, b) = (&d.a[k], &c.b[k]);
+            let pb = p * b;
+            let mut huu = b.tr_mul(&pb);
+            for i in 0..6 {
+                huu[(i, i)] += c.r_red[k][i];
+            }
+            let hux = pb.tr_mul(a);
+            let gain = -chol6::factor(&huu).unwrap().solve(&hux);
+            assert_eq!(c.gain[k], gain, "gain at stage {k}");
+            if k >= 1 {
+                let mut pk = a.tr_mul(&(p * a)) + hux.tr_mul(&gain);
+                for i in 0..8 {
+                    pk[(i, i)] += c.q_red[k][i];
+                }
+                p = (pk + pk.transpose()) * 0.5;
+                assert_eq!(c.p_mat[k], p, "cost-to-go at stage {k}");
+            }
+        }
     }
 }

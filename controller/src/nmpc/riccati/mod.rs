@@ -19,6 +19,9 @@
 //!   against the optimality conditions, the interior point where it is not.
 //!   The first QP of every solve starts cold, so a solve depends on nothing
 //!   but its data (FMU state snapshots stay bit-identical).
+//! - The factorisation's products with `A_k` and `B_k` skip their exact zeros
+//!   (heave decoupled, nothing depends on the position: 38 of 64 and 20 of 48)
+//!   and give bit for bit the dense products' numbers (`sparse`).
 //! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
 //! - Failures (non-finite numbers, a factor that is not positive definite, a
 //!   stalled step, the iteration cap, a rate weight) are reported as a status;
@@ -30,6 +33,7 @@ mod chol6;
 mod engine;
 mod soc;
 mod solver;
+mod sparse;
 mod unconstrained;
 
 pub use solver::RiccatiQp;

@@ -5,6 +5,7 @@
 use super::active_set::ActiveSet;
 use super::cache::RiccatiCache;
 use super::engine::Rhs;
+use super::sparse;
 use crate::nmpc::qp::{QpData, QpOutcome, QpSolution, QpStatus};
 use crate::nmpc::settings::NmpcSettings;
 
@@ -256,6 +257,8 @@ impl RiccatiQp {
         let mut nq = d.box_l1.max(d.term_l1);
         for k in 0..c.n {
             c.b[k] = d.b[k] * s;
+            c.mask_a[k] = sparse::column_masks(&d.a[k]);
+            c.mask_b[k] = sparse::column_masks(&c.b[k]);
             c.r_diag[k] = d.r_diag[k] * (s * s);
             c.r_lin[k] = d.r_lin[k] * s;
             c.u_lb[k] = d.u_lb[k] / s;

@@ -1,0 +1,140 @@
+//! Products with the stage matrices that skip their exact zeros.
+//!
+//! The model's Jacobians are sparse: nothing depends on the position, heave
+//! is decoupled from the horizontal motion and the thrusters split into a
+//! horizontal and a vertical group, so an RK4 step's `A_k` has 38 of its 64
+//! entries exactly zero and `B_k` 20 of its 48 (more where the active-set
+//! Newton holds thrusts at a bound and zeroes their columns; the counts are
+//! checked in `model`'s tests). Products with them are most of a Riccati
+//! factorisation.
+//!
+//! The zeros are found at run time (a bit mask of the nonzero rows of each
+//! column), so nothing here assumes the model. Each product is formed a whole
+//! column at a time (so it vectorises) and sums the remaining terms of every
+//! entry in the order nalgebra's dense product sums all of them: ascending `r`
+//! for `V M` (`gemm`), and for `U' c` (`tr_mul`, an 8-long dot per entry) the
+//! pairs `(u_r c_r + u_{r+4} c_{r+4})`, `r = 0..4`, in turn. A skipped term is
+//! a zero product, and adding a zero leaves a sum unchanged, so the results are
+//! bit-identical to the dense ones (up to the sign of an exact zero, which no
+//! later step reads: checked end to end, every `etqmpc dock` CSV is unchanged).
+//! A NaN or an infinity counts as nonzero, so a breakdown still shows.
+
+use crate::model::State;
+use nalgebra::{SMatrix, SVector};
+
+/// Bit `i` of entry `j` is set where `m[(i, j)]` is not exactly zero.
+pub fn column_masks<const C: usize>(m: &SMatrix<f64, 8, C>) -> [u8; C] {
+    let mut masks = [0u8; C];
+    for (j, mask) in masks.iter_mut().enumerate() {
+        // Branch-free, so that the compares vectorise.
+        for (i, v) in m.column(j).iter().enumerate() {
+            *mask |= u8::from(*v != 0.0) << i;
+        }
+    }
+    masks
+}
+
+/// `sum_r c_r v_r` over the columns `v_r` of `v` and the set bits of `mask`,
+/// in ascending `r`: a column of nalgebra's `V C` (`c` a column of `C`), with
+/// the terms of the zero coefficients left out.
+#[inline]
+pub fn combine<const L: usize>(v: &SMatrix<f64, L, 8>, c: &State, mask: u8) -> SVector<f64, L> {
+    let mut out = SVector::<f64, L>::zeros();
+    let mut bits = mask;
+    while bits != 0 {
+        let r = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        out += v.column(r) * c[r];
+    }
+    out
+}
+
+/// The same sum in the order of nalgebra's 8-long dot product (the pairs
+/// `r, r + 4` first, then the four pairs in turn): entry `i` is
+/// `u_i . c` where `v` holds the vectors `u_i` as its rows, so one call gives
+/// a row of nalgebra's `U' C`-shaped `tr_mul` (`c` a column of `C`), all
+/// entries at once.
+#[inline]
+pub fn combine_pairs<const L: usize>(
+    v: &SMatrix<f64, L, 8>,
+    c: &State,
+    mask: u8,
+) -> SVector<f64, L> {
+    let mut out = SVector::<f64, L>::zeros();
+    for r in 0..4 {
+        let (lo, hi) = (mask & (1 << r) != 0, mask & (1 << (r + 4)) != 0);
+        match (lo, hi) {
+            (true, true) => out += v.column(r) * c[r] + v.column(r + 4) * c[r + 4],
+            (true, false) => out += v.column(r) * c[r],
+            (false, true) => out += v.column(r + 4) * c[r + 4],
+            (false, false) => {}
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dense matrix with the entries `zero` picks set to zero, some of them -0.
+    fn sparse_matrix<const R: usize, const C: usize>(
+        seed: usize,
+        zero: impl Fn(usize, usize) -> bool,
+    ) -> SMatrix<f64, R, C> {
+        SMatrix::from_fn(|i, j| match (zero(i, j), (i + j) % 3) {
+            (true, 0) => -0.0,
+            (true, _) => 0.0,
+            _ => ((i * 5 + j * 3 + seed) as f64 * 0.61).sin() * 10f64.powi((i % 4) as i32),
+        })
+    }
+
+    /// The model's pattern (heave rows and columns apart, position columns
+    /// unit) and others, the last with a whole column zero.
+    fn patterns() -> [Box<dyn Fn(usize, usize) -> bool>; 4] {
+        let heave = |i: usize| i == 2 || i == 6;
+        [
+            Box::new(move |i, j| (heave(i) != heave(j) || j < 2) && i != j),
+            Box::new(|i, j| (i + 2 * j) % 3 == 0),
+            Box::new(|_, j| j == 4),
+            Box::new(|_, _| false),
+        ]
+    }
+
+    // Exact equality throughout: bit-identity is the module's whole point.
+    #[test]
+    fn products_equal_nalgebras_dense_ones_exactly() {
+        for (n, zero) in patterns().iter().enumerate() {
+            let a: SMatrix<f64, 8, 8> = sparse_matrix(n, zero);
+            let b: SMatrix<f64, 8, 6> = sparse_matrix(n + 1, zero);
+            let p: SMatrix<f64, 8, 8> = sparse_matrix(7, |_, _| false);
+            let u6: SMatrix<f64, 8, 6> = sparse_matrix(9, |_, _| false);
+            let (ma, mb) = (column_masks(&a), column_masks(&b));
+            for (j, mask) in ma.iter().enumerate() {
+                let c = a.column(j).into_owned();
+                assert_eq!(combine(&p, &c, *mask), (p * a).column(j));
+                assert_eq!(combine_pairs(&p.transpose(), &c, *mask), p.tr_mul(&c));
+                assert_eq!(combine_pairs(&u6.transpose(), &c, *mask), u6.tr_mul(&c));
+            }
+            for (j, mask) in mb.iter().enumerate() {
+                assert_eq!(
+                    combine(&p, &b.column(j).into_owned(), *mask),
+                    (p * b).column(j)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn masks_mark_nonzeros_and_keep_non_finite_entries() {
+        let mut a = SMatrix::<f64, 8, 8>::identity();
+        a[(6, 0)] = -0.0;
+        a[(3, 1)] = f64::NAN;
+        a[(5, 2)] = f64::INFINITY;
+        assert_eq!(column_masks(&a)[..4], [1, 0b1010, 0b10_0100, 0b1000]);
+        let (p, masks) = (SMatrix::<f64, 8, 8>::from_element(1.0), column_masks(&a));
+        let column = |j: usize| combine(&p, &a.column(j).into_owned(), masks[j]);
+        assert!(column(1).iter().all(|v| v.is_nan()));
+        assert!(column(2).iter().all(|v| v.is_infinite()));
+    }
+}
