@@ -318,7 +318,8 @@ impl Uuv {
     }
 
     /// RK4 step and its exact Jacobians `(x_next, d x_next/dx, d x_next/dU)`,
-    /// obtained by differentiating the four stages (chain rule through each).
+    /// obtained by differentiating the four stages (chain rule through each;
+    /// the products with `df/dX` leave out its zero position columns).
     pub fn rk4_with_jacobians(
         &self,
         x: &State,
@@ -336,20 +337,20 @@ impl Uuv {
 
         let x2 = x + k1 * (0.5 * h);
         let a2 = self.jacobian_x(&x2);
-        let k2x = a2 * (eye + k1x * (0.5 * h));
-        let k2u = a2 * (k1u * (0.5 * h)) + b;
+        let k2x = jacobian_mul(&a2, &(eye + k1x * (0.5 * h)));
+        let k2u = jacobian_mul(&a2, &(k1u * (0.5 * h))) + b;
         let k2 = self.f_tau(&x2, &tau);
 
         let x3 = x + k2 * (0.5 * h);
         let a3 = self.jacobian_x(&x3);
-        let k3x = a3 * (eye + k2x * (0.5 * h));
-        let k3u = a3 * (k2u * (0.5 * h)) + b;
+        let k3x = jacobian_mul(&a3, &(eye + k2x * (0.5 * h)));
+        let k3u = jacobian_mul(&a3, &(k2u * (0.5 * h))) + b;
         let k3 = self.f_tau(&x3, &tau);
 
         let x4 = x + k3 * h;
         let a4 = self.jacobian_x(&x4);
-        let k4x = a4 * (eye + k3x * h);
-        let k4u = a4 * (k3u * h) + b;
+        let k4x = jacobian_mul(&a4, &(eye + k3x * h));
+        let k4u = jacobian_mul(&a4, &(k3u * h)) + b;
         let k4 = self.f_tau(&x4, &tau);
 
         let w = h / 6.0;
@@ -366,6 +367,22 @@ impl Uuv {
             + self.m[2] * x[W] * x[W]
             + self.m[3] * x[R] * x[R])
     }
+}
+
+/// `a m` for `a = df/dX`, whose position columns are zero (nothing in `f`
+/// depends on the position): the terms of those columns are left out, and the
+/// rest is summed in the order of nalgebra's dense product (ascending column of
+/// `a`), so the result is bit-identical to `a * m`.
+fn jacobian_mul<const C: usize>(a: &StateJacobian, m: &SMatrix<f64, 8, C>) -> SMatrix<f64, 8, C> {
+    let mut out = SMatrix::<f64, 8, C>::zeros();
+    for j in 0..C {
+        let mut col = a.column(PSI) * m[(PSI, j)];
+        for r in [U, V, W, R] {
+            col += a.column(r) * m[(r, j)];
+        }
+        out.set_column(j, &col);
+    }
+    out
 }
 
 impl Default for Uuv {
@@ -481,6 +498,25 @@ mod tests {
             }
             let (xn, _, _) = m.rk4_with_jacobians(&x, &u, &tau_d, h);
             assert_eq!(xn, m.rk4(&x, &u, &tau_d, h));
+        }
+    }
+
+    /// `jacobian_mul` rests on df/dX's position columns being zero, and gives
+    /// exactly `a * m`: the closed-loop results depend on every bit of the
+    /// Jacobians (a different order of summation fails this).
+    #[test]
+    fn jacobian_products_equal_the_dense_ones_exactly() {
+        let m = Uuv::default();
+        let mut seed = 3;
+        for _ in 0..100 {
+            let (x, _) = random_point(&mut seed);
+            let a = m.jacobian_x(&x);
+            assert!(a.fixed_columns::<3>(X).iter().all(|v| *v == 0.0));
+            let mut entry = |i: usize| (2.0 * rng(&mut seed) - 1.0) * 10f64.powi((i % 5) as i32);
+            let m8 = StateJacobian::from_fn(|i, j| entry(i + j));
+            let m6 = InputJacobian::from_fn(|i, j| entry(i + 2 * j));
+            assert_eq!(jacobian_mul(&a, &m8), a * m8);
+            assert_eq!(jacobian_mul(&a, &m6), a * m6);
         }
     }
 

@@ -26,7 +26,7 @@ use nalgebra::{SMatrix, SVector};
 pub fn column_masks<const C: usize>(m: &SMatrix<f64, 8, C>) -> [u8; C] {
     let mut masks = [0u8; C];
     for (j, mask) in masks.iter_mut().enumerate() {
-        // Branch-free, so that the compares vectorise.
+        // Branch-free: the pattern is data, not control flow.
         for (i, v) in m.column(j).iter().enumerate() {
             *mask |= u8::from(*v != 0.0) << i;
         }
@@ -49,11 +49,11 @@ pub fn combine<const L: usize>(v: &SMatrix<f64, L, 8>, c: &State, mask: u8) -> S
     out
 }
 
-/// The same sum in the order of nalgebra's 8-long dot product (the pairs
-/// `r, r + 4` first, then the four pairs in turn): entry `i` is
-/// `u_i . c` where `v` holds the vectors `u_i` as its rows, so one call gives
-/// a row of nalgebra's `U' C`-shaped `tr_mul` (`c` a column of `C`), all
-/// entries at once.
+/// The same sum, `sum_r c_r v_r` over the set bits of `mask`, in the order of
+/// nalgebra's 8-long dot product (the pairs `r, r + 4` first, then the four
+/// pairs in turn). Entry `i` is then bit for bit `u_i . c` for the vector `u_i`
+/// that `v` holds as its row `i`: one call gives all of `U' c` (nalgebra's
+/// `U.tr_mul(c)` with `U = v'`), the terms of the zero coefficients left out.
 #[inline]
 pub fn combine_pairs<const L: usize>(
     v: &SMatrix<f64, L, 8>,
