@@ -23,7 +23,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::cache::{Point, RiccatiCache};
-use super::{chol6, soc, sparse, Mat6, Mat68, Mat8, Mat86, Mat9, Vec12, Vec9};
+use super::{chol6, soc, sparse, Mat6, Mat9, Vec12, Vec9};
 use crate::model::State;
 use crate::nmpc::qp::{QpData, VEL};
 use crate::thrusters::Thrust;
@@ -226,20 +226,19 @@ impl RiccatiCache {
     /// The products skip the exact zeros of `A_k` and `B_k` and are formed a
     /// whole column at a time (`sparse`), each entry summed in the order of the
     /// dense nalgebra product it replaces, so the factors are bit-identical to
-    /// `B' (P B)`, `(P B)' A`, `A' (P A) + hux' gain`. Only the lower triangle of
-    /// `R + B' P B` is formed (the Cholesky factor reads no more), and the
+    /// `B' (P B)`, `(P B)' A`, `A' (P A) + hux' gain`. Of `R + B' P B` only the
+    /// lower triangle is stored (the Cholesky factor reads no more), and the
     /// cost-to-go is formed transposed (it is symmetrised).
     pub fn factor(&mut self, d: &QpData) -> bool {
         for k in (0..self.n).rev() {
             let p = &self.p_mat[k + 1];
             let (a, b) = (&d.a[k], &self.b[k]);
+            // Copies: borrowed from `self`, the masks cost 5-8 % of a factorisation
+            // (measured; the compiler cannot keep them in registers).
             let (ma, mb) = (self.mask_a[k], self.mask_b[k]);
-            let mut pb = Mat86::zeros();
-            for j in 0..6 {
-                let bj = b.column(j).into_owned();
-                pb.set_column(j, &sparse::combine(p, &bj, mb[j]));
-            }
-            let pb_t = pb.transpose();
+            let pb_t = sparse::mul(p, b, &mb).transpose();
+            // `B' P B` row by row as `(P B)' B`'s columns; the Cholesky factor
+            // reads the lower triangle.
             let mut huu = Mat6::zeros();
             for i in 0..6 {
                 let row = sparse::combine_pairs(&pb_t, &b.column(i).into_owned(), mb[i]);
@@ -248,28 +247,18 @@ impl RiccatiCache {
                 }
                 huu[(i, i)] += self.r_red[k][i];
             }
-            let mut hux = Mat68::zeros();
-            for j in 0..8 {
-                let aj = a.column(j).into_owned();
-                hux.set_column(j, &sparse::combine_pairs(&pb_t, &aj, ma[j]));
-            }
+            let hux = sparse::tr_mul(&pb_t, a, &ma);
             let Some(chol) = chol6::factor(&huu) else {
                 return false;
             };
             let gain = -chol.solve(&hux);
             if k >= 1 {
-                let mut pa = Mat8::zeros();
-                for j in 0..8 {
-                    let aj = a.column(j).into_owned();
-                    pa.set_column(j, &sparse::combine(p, &aj, ma[j]));
-                }
-                let pa_t = pa.transpose();
-                // `(A' P A + hux' gain)'`, column by column.
+                let pa_t = sparse::mul(p, a, &ma).transpose();
+                // `(A' P A + hux' gain)'`, column by column: it is symmetrised.
                 let mut pk_t = gain.transpose() * hux;
                 for i in 0..8 {
                     let ai = a.column(i).into_owned();
-                    let row = sparse::combine_pairs(&pa_t, &ai, ma[i]);
-                    let col = row + pk_t.column(i);
+                    let col = sparse::combine_pairs(&pa_t, &ai, ma[i]) + pk_t.column(i);
                     pk_t.set_column(i, &col);
                 }
                 for i in 0..8 {
@@ -590,6 +579,7 @@ impl RiccatiCache {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Mat8;
     use super::*;
     use crate::model::Uuv;
     use crate::nmpc::settings::NmpcSettings;

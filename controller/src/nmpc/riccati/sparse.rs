@@ -38,7 +38,7 @@ pub fn column_masks<const C: usize>(m: &SMatrix<f64, 8, C>) -> [u8; C] {
 /// in ascending `r`: a column of nalgebra's `V C` (`c` a column of `C`), with
 /// the terms of the zero coefficients left out.
 #[inline]
-pub fn combine<const L: usize>(v: &SMatrix<f64, L, 8>, c: &State, mask: u8) -> SVector<f64, L> {
+fn combine<const L: usize>(v: &SMatrix<f64, L, 8>, c: &State, mask: u8) -> SVector<f64, L> {
     let mut out = SVector::<f64, L>::zeros();
     let mut bits = mask;
     while bits != 0 {
@@ -69,6 +69,36 @@ pub fn combine_pairs<const L: usize>(
             (false, true) => out += v.column(r + 4) * c[r + 4],
             (false, false) => {}
         }
+    }
+    out
+}
+
+/// `V M` as nalgebra's dense product sums it, the terms `masks[j]` has no bit
+/// for (`column_masks(M)`) left out.
+#[inline]
+pub fn mul<const L: usize, const C: usize>(
+    v: &SMatrix<f64, L, 8>,
+    m: &SMatrix<f64, 8, C>,
+    masks: &[u8; C],
+) -> SMatrix<f64, L, C> {
+    let mut out = SMatrix::<f64, L, C>::zeros();
+    for (j, mask) in masks.iter().enumerate() {
+        out.set_column(j, &combine(v, &m.column(j).into_owned(), *mask));
+    }
+    out
+}
+
+/// `U' M` as nalgebra's `U.tr_mul(M)` sums it (an 8-long dot per entry), from
+/// `u_t = U'`, the terms `masks[j]` has no bit for (`column_masks(M)`) left out.
+#[inline]
+pub fn tr_mul<const L: usize, const C: usize>(
+    u_t: &SMatrix<f64, L, 8>,
+    m: &SMatrix<f64, 8, C>,
+    masks: &[u8; C],
+) -> SMatrix<f64, L, C> {
+    let mut out = SMatrix::<f64, L, C>::zeros();
+    for (j, mask) in masks.iter().enumerate() {
+        out.set_column(j, &combine_pairs(u_t, &m.column(j).into_owned(), *mask));
     }
     out
 }
@@ -110,18 +140,11 @@ mod tests {
             let p: SMatrix<f64, 8, 8> = sparse_matrix(7, |_, _| false);
             let u6: SMatrix<f64, 8, 6> = sparse_matrix(9, |_, _| false);
             let (ma, mb) = (column_masks(&a), column_masks(&b));
-            for (j, mask) in ma.iter().enumerate() {
-                let c = a.column(j).into_owned();
-                assert_eq!(combine(&p, &c, *mask), (p * a).column(j));
-                assert_eq!(combine_pairs(&p.transpose(), &c, *mask), p.tr_mul(&c));
-                assert_eq!(combine_pairs(&u6.transpose(), &c, *mask), u6.tr_mul(&c));
-            }
-            for (j, mask) in mb.iter().enumerate() {
-                assert_eq!(
-                    combine(&p, &b.column(j).into_owned(), *mask),
-                    (p * b).column(j)
-                );
-            }
+            assert_eq!(mul(&p, &a, &ma), p * a);
+            assert_eq!(mul(&p, &b, &mb), p * b);
+            assert_eq!(tr_mul(&p.transpose(), &a, &ma), p.tr_mul(&a));
+            assert_eq!(tr_mul(&p.transpose(), &b, &mb), p.tr_mul(&b));
+            assert_eq!(tr_mul(&u6.transpose(), &a, &ma), u6.tr_mul(&a));
         }
     }
 
@@ -132,9 +155,9 @@ mod tests {
         a[(3, 1)] = f64::NAN;
         a[(5, 2)] = f64::INFINITY;
         assert_eq!(column_masks(&a)[..4], [1, 0b1010, 0b10_0100, 0b1000]);
-        let (p, masks) = (SMatrix::<f64, 8, 8>::from_element(1.0), column_masks(&a));
-        let column = |j: usize| combine(&p, &a.column(j).into_owned(), masks[j]);
-        assert!(column(1).iter().all(|v| v.is_nan()));
-        assert!(column(2).iter().all(|v| v.is_infinite()));
+        let p = SMatrix::<f64, 8, 8>::from_element(1.0);
+        let pa = mul(&p, &a, &column_masks(&a));
+        assert!(pa.column(1).iter().all(|v| v.is_nan()));
+        assert!(pa.column(2).iter().all(|v| v.is_infinite()));
     }
 }
