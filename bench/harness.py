@@ -14,7 +14,10 @@ one run on one machine, interleaved.
 4. Accuracy per solve against the reference: `max |u0 - u0_ref| / Umax` and the
    relative difference of the cost, every plan scored by one evaluator
    (`ocp.cost_function`: the plan rolled out on the nominal model).
-5. Closed loop, Case I: three rounds, each running ours (the default and, right
+5. Growth with the horizon, ours alone: the shortest and longest horizon's
+   whole replays back to back, the ratio of their medians per pass (paired, so
+   the machine's load cancels; `paired_growth`).
+6. Closed loop, Case I: three rounds, each running ours (the default and, right
    before or after it, the other `nmpc.qp_active_set`), the portable build and
    acados RTI (exact feedback, and replayed on our quantized states) once, in a
    rotated order; every figure is the median over the rounds, and the two
@@ -103,6 +106,34 @@ def make_problems(binary, out, horizons, count):
             print(f"  problem N={n}: {time.perf_counter() - t:.1f} s", flush=True)
         paths[n] = path
     return paths
+
+
+def paired_growth(proc, short, long, count, warmup, passes):
+    """Ours alone, the growth of the median from the shortest to the longest
+    horizon with both timed under the same load: each pass replays both whole,
+    one right after the other (which one first alternates), and the ratio of
+    the two medians is taken per pass. In the table above the horizons run one
+    after another, minutes apart, in blocks between the peers' blocks, so a
+    change of the machine's load between them moves that ratio (measured: 27.5x
+    to 44.0x on one day for the same binary), and so do the peers evicting our
+    buffers from the caches between blocks (N = 5's median was 23 us there and
+    19.5 us alone). Blocks of the two horizons alternating in one process were
+    tried: N = 5's median then lands at 19.4 or 24 us from pass to pass (the
+    N = 100 solver's buffers evicting its own), the whole replays do not."""
+    print(f"== growth N = {long} / N = {short}, ours alone, paired ({passes} passes)", flush=True)
+    out = {}
+    for mode in ("sqp", "rti"):
+        ratios, medians = [], {short: [], long: []}
+        for p in range(passes):
+            m = {}
+            for n in ((short, long) if p % 2 == 0 else (long, short)):
+                a = proc.ask({"n": n, "mode": mode, "start": 0, "count": count})
+                m[n] = float(np.median(a["times_us"][warmup:]))
+                medians[n].append(m[n])
+            ratios.append(m[long] / m[short])
+        out[mode] = {"ratio_median": float(np.median(ratios)), "ratio_passes": ratios,
+                     "median_us": {str(n): float(np.median(v)) for n, v in medians.items()}}
+    return {"short": short, "long": long, "passes": passes, **out}
 
 
 def pct(v, q):
@@ -205,6 +236,9 @@ def run(args):
                               "cost_rel_err_max": max(cerrs), "ipopt_converged": all(cc["converged"])}
         print(f"  N={n}: {time.perf_counter() - t_n:.1f} s", flush=True)
 
+    growth = paired_growth(procs["ours"], horizons[0], horizons[-1], count, warmup,
+                           passes=3 if args.quick else 7)
+
     print("== closed loop, Case I", flush=True)
     # Every closed-loop figure is the median of `reps` runs, and the runs are
     # interleaved: each round runs ours (default and portable builds, and with
@@ -300,6 +334,7 @@ def run(args):
                                "acados_rti_on_quantized_states": acq},
         "ours_rustflags": args.rustflags,
         "inner_us": inner,
+        "growth_paired": growth,
         "activity": activity,
         "reference_crosscheck_ipopt_1e-10": crosscheck,
         "ours_settings": ours_settings,
@@ -380,6 +415,14 @@ def print_table(s, horizons):
     for key in ("ours_sqp", "ours_rti", "acados_sqp", "acados_rti"):
         a, b = r[key][str(horizons[0])]["median"], r[key][str(horizons[-1])]["median"]
         print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x")
+    g = s.get("growth_paired")
+    if g:
+        for mode in ("sqp", "rti"):
+            d = g[mode]
+            print(f"ours_{mode}, alone and paired ({g['passes']} passes): "
+                  f"N={g['long']} / N={g['short']} median = {d['ratio_median']:.1f}x "
+                  f"({min(d['ratio_passes']):.1f}-{max(d['ratio_passes']):.1f}; "
+                  f"{d['median_us'][str(g['long'])]:.0f} / {d['median_us'][str(g['short'])]:.1f} us)")
     c = s["closed_loop_cpu_s_per_sim_s"]
     print("\nClosed loop, Case I: controller CPU s per simulated s (median of interleaved runs; their range)")
     for k, v in c.items():

@@ -457,6 +457,15 @@ def bench_section(rep: Report, bench_path: Path) -> None:
     rep.p("Accuracy: median iterations; max u0 error / Umax; max relative cost error against the "
           "tight reference solution.")
     rep.body.append(table(["tool"] + [f"N = {n}" for n in ns], rows))
+    g = b.get("growth_paired")
+    if g:
+        lo, hi = str(g["short"]), str(g["long"])
+        rep.p(f"Growth from N = {lo} to N = {hi}, ours alone, the two replays back to back in each "
+              f"of {g['passes']} passes (paired, so the machine's load cancels): " + "; ".join(
+                  f"{mode.upper()} {g[mode]['ratio_median']:.1f}x (passes "
+                  f"{min(g[mode]['ratio_passes']):.1f}-{max(g[mode]['ratio_passes']):.1f}; medians "
+                  f"{g[mode]['median_us'][hi]:.0f} and {g[mode]['median_us'][lo]:.1f} us)"
+                  for mode in ("sqp", "rti")) + ".")
     cl = b.get("closed_loop_cpu_s_per_sim_s")
     if cl:
         rep.p("Closed loop, Case I, controller CPU seconds per simulated second:")
