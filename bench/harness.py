@@ -116,8 +116,8 @@ def paired_growth(proc, short, long, count, warmup, passes):
     after another, minutes apart, in blocks between the peers' blocks, so a
     change of the machine's load between them moves that ratio (measured: 27.5x
     to 44.0x on one day for the same binary), and so do the peers evicting our
-    buffers from the caches between blocks (N = 5's median was 23 us there and
-    19.5 us alone). Blocks of the two horizons alternating in one process were
+    buffers from the caches between blocks (N = 5's median was 23-29 us there
+    and 19.4 us alone). Blocks of the two horizons alternating in one process were
     tried: N = 5's median then lands at 19.4 or 24 us from pass to pass (the
     N = 100 solver's buffers evicting its own), the whole replays do not."""
     print(f"== growth N = {long} / N = {short}, ours alone, paired ({passes} passes)", flush=True)
