@@ -414,7 +414,7 @@ def print_table(s, horizons):
                 f"{r[ours][str(n)]['median'] / r[p][str(n)]['median']:>9.2f}" for n in horizons))
     for key in ("ours_sqp", "ours_rti", "acados_sqp", "acados_rti"):
         a, b = r[key][str(horizons[0])]["median"], r[key][str(horizons[-1])]["median"]
-        print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x")
+        print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x (the table's, unpaired)")
     g = s.get("growth_paired")
     if g:
         for mode in ("sqp", "rti"):
