@@ -295,6 +295,13 @@ def run(args):
     # (the replay above activates none): Case I run at N = 100, wall time per
     # solve; one run each, the two settings back to back.
     long_horizon = None if args.quick else closed_loop(args.bin, ["--horizon", "100"])["runs"]
+    # `nmpc.qp_first_active_set` (off by default): the Newton tried on the first
+    # QP of each solve too, at N = 100 and at Case I's own N; one run each.
+    first_flag = ["--qp-first-active-set", "true"]
+    first_active_set = None if args.quick else {
+        "runs": closed_loop(args.bin, first_flag)["runs"],
+        "runs_n100": closed_loop(args.bin, first_flag + ["--horizon", "100"])["runs"],
+    }
     other_active_set = None if args.quick else {
         "qp_active_set": other_as,
         "runs": merge_closed_loop_runs(runs_of["other"], duration),
@@ -329,6 +336,7 @@ def run(args):
         "closed_loop_horizon": first["horizon"],
         "closed_loop_n100": long_horizon,
         "closed_loop_other_qp_active_set": other_active_set,
+        "closed_loop_qp_first_active_set": first_active_set,
         "closed_loop_detail": {"ours": runs, "ours_portable": portable,
                                "acados_rti_every_step": ac,
                                "acados_rti_on_quantized_states": acq},
@@ -460,18 +468,22 @@ def print_table(s, horizons):
               f"{other['runs']['etqmpc']['controller_cpu_s_per_sim_s'] / c['acados_rti_on_quantized_states']:.2f};"
               f" whole run {other['runs']['etqmpc']['realtime_factor']:.0f}x real time")
     q_as = f"qp_active_set = {str(other.get('qp_active_set')).lower()}"
+    first = s.get("closed_loop_qp_first_active_set") or {}
     for title, block in ((f"Case I (N = {s.get('closed_loop_horizon')})",
                           s["closed_loop_detail"]["ours"]),
                          ("Case I at N = 100", s.get("closed_loop_n100")),
                          (f"Case I, {q_as}", other.get("runs")),
-                         (f"Case I at N = 100, {q_as}", other.get("runs_n100"))):
+                         (f"Case I at N = 100, {q_as}", other.get("runs_n100")),
+                         ("Case I, qp_first_active_set = true", first.get("runs")),
+                         ("Case I at N = 100, qp_first_active_set = true", first.get("runs_n100"))):
         if not block:
             continue
-        print(f"\n{title}: wall time per solve, us (median / p99 / max, solves over 2 ms)")
+        print(f"\n{title}: wall time per solve, us (median / p99 / max, solves over 2 ms;"
+              " controller CPU s per simulated s)")
         for k, v in block.items():
             p = v["solve_us"]
             print(f"  {k:14} {p['median']:>8.0f} / {p['p99']:>7.0f} / {p['max']:>7.0f}"
-                  f"  {p['over_2ms']:>4} of {v['solves']}")
+                  f"  {p['over_2ms']:>4} of {v['solves']}  {v['controller_cpu_s_per_sim_s']:.4f}")
     if s["inner_us"]:
         print("\nInner pieces (median us):", json.dumps(s["inner_us"].get("median_us", s["inner_us"])))
 

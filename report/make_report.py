@@ -473,7 +473,9 @@ def bench_section(rep: Report, bench_path: Path) -> None:
     # Wall time of each solve in closed loop: what has to fit the 10 ms period.
     for title, runs in ((f"Case I (N = {b.get('closed_loop_horizon', '?')})",
                          (b.get("closed_loop_detail") or {}).get("ours")),
-                        ("Case I at N = 100", b.get("closed_loop_n100"))):
+                        ("Case I at N = 100", b.get("closed_loop_n100")),
+                        ("Case I at N = 100 with nmpc.qp_first_active_set = true",
+                         (b.get("closed_loop_qp_first_active_set") or {}).get("runs_n100"))):
         rows = [[k, v["solve_us"]["median"] / 1e3, v["solve_us"]["p99"] / 1e3,
                  v["solve_us"]["max"] / 1e3, f"{v['solve_us']['over_2ms']} of {v['solves']}"]
                 for k, v in (runs or {}).items() if "solve_us" in v]

@@ -47,21 +47,26 @@ fn riccati_sqp_solve_allocates_nothing() {
         &DockMotion::default(),
     )
     .unwrap();
+    // (horizon, RTI, qp_active_set, qp_first_active_set)
     let cases = [
-        (5, false, false),
-        (20, false, false),
-        (100, false, false),
-        (20, true, false),
-        (5, false, true),
-        (20, false, true),
-        (100, false, true),
+        (5, false, false, false),
+        (20, false, false, false),
+        (100, false, false, false),
+        (20, true, false, false),
+        (5, false, true, false),
+        (20, false, true, false),
+        (100, false, true, false),
+        (5, false, true, true),
+        (100, false, true, true),
+        (20, true, false, true),
     ];
-    for (horizon, rti, qp_active_set) in cases {
+    for (horizon, rti, qp_active_set, qp_first_active_set) in cases {
         let settings = NmpcSettings {
             horizon,
             rti,
             qp_solver: QpSolverKind::Riccati,
             qp_active_set,
+            qp_first_active_set,
             ..Default::default()
         };
         let mut by_active_set = 0;
@@ -99,7 +104,7 @@ fn riccati_sqp_solve_allocates_nothing() {
         // The active-set path is the one measured where it is on.
         assert_eq!(
             by_active_set > 0,
-            qp_active_set,
+            qp_active_set || qp_first_active_set,
             "N = {horizon}: {by_active_set}"
         );
     }

@@ -18,6 +18,16 @@ fn run_with(kind: ControllerKind, exact: bool, solver: QpSolverKind, active_set:
     s.run(kind, exact).unwrap()
 }
 
+/// Case I's docking reference (the UUV from rest at the origin).
+fn case_one_plan() -> DockingPlan {
+    DockingPlan::plan(
+        &PlannerSettings::default(),
+        &State::zeros(),
+        &DockMotion::default(),
+    )
+    .unwrap()
+}
+
 fn final_state(r: &Run) -> State {
     r.log.last().unwrap().x
 }
@@ -29,12 +39,7 @@ fn final_state(r: &Run) -> State {
 /// constraint, another softening) would move them by 1e-2 and more.
 #[test]
 fn same_sqp_solutions_at_fixed_states() {
-    let plan = DockingPlan::plan(
-        &PlannerSettings::default(),
-        &State::zeros(),
-        &DockMotion::default(),
-    )
-    .unwrap();
+    let plan = case_one_plan();
     let uuv = Uuv::default();
     let make = |solver| {
         let s = NmpcSettings {
@@ -121,4 +126,75 @@ fn case_one_on_both_paths() {
             mc.mse_position_mean
         );
     }
+}
+
+/// `qp_first_active_set`: the first QP of each solve tried by the active-set
+/// Newton (from the thrusts the warm start holds at a bound) gives the SQP the
+/// same solutions as the interior point, and answers nearly every first QP at
+/// a long horizon. A nominal closed loop at N = 20 through Case I's saturated
+/// acceleration (t = 5-9 s), driven by the default solver; the other solves
+/// the same states, warm-started from its own plans.
+#[test]
+fn first_qp_newton_gives_the_interior_points_solutions() {
+    let plan = case_one_plan();
+    let uuv = Uuv::default();
+    let make = |first| {
+        let s = NmpcSettings {
+            horizon: 20,
+            max_iter: 100,
+            qp_first_active_set: first,
+            ..Default::default()
+        };
+        Nmpc::new(s, uuv.clone()).unwrap()
+    };
+    let (mut base, mut first) = (make(false), make(true));
+    let mut x = plan.reference(5.0);
+    x[0] -= 0.05;
+    let mut u = Thrust::zeros();
+    let (mut worst_u, mut worst_cost) = (0.0_f64, 0.0_f64);
+    let (mut all_newton, mut saturated) = (0, 0);
+    let ticks = 400;
+    for tick in 0..ticks {
+        let t = 5.0 + 0.01 * tick as f64;
+        for nm in [&mut base, &mut first] {
+            for (j, r) in nm.references_mut().iter_mut().enumerate() {
+                *r = plan.reference(t + 0.01 * j as f64);
+            }
+        }
+        let shift = usize::from(tick > 0);
+        let ib = base.solve(&x, &u, shift).unwrap();
+        let i_f = first.solve(&x, &u, shift).unwrap();
+        assert!(ib.converged && i_f.converged, "t = {t}: {ib:?} {i_f:?}");
+        // Every QP of the solve by the Newton: the first one included (the
+        // default never answers a first QP by it).
+        all_newton += usize::from(i_f.qp_active_set as usize == i_f.iterations);
+        assert!((ib.qp_active_set as usize) < ib.iterations);
+        let held = base
+            .planned_thrust()
+            .iter()
+            .flatten()
+            .filter(|v| v.abs() >= 500.0 * (1.0 - 1e-9));
+        saturated += usize::from(held.count() > 0);
+        let du = (base.planned_thrust()[0] - first.planned_thrust()[0]).amax() / 500.0;
+        worst_u = worst_u.max(du);
+        worst_cost = worst_cost.max((ib.cost - i_f.cost).abs() / ib.cost.max(1.0));
+        u = base.planned_thrust()[0];
+        x = uuv.rk4(&x, &u, &controller::Wrench::zeros(), 0.01);
+    }
+    eprintln!(
+        "first QP by the Newton in {all_newton} of {ticks} solves ({saturated} with a thrust \
+         at its bound); worst first-thrust difference {worst_u:.2e} of u_max, cost {worst_cost:.2e}"
+    );
+    // Both solve the same QPs, to 1e-9 or (the Newton) exactly, from the same
+    // warm starts, and stop at the same points (measured: first thrust 2e-8 of
+    // u_max apart, cost 1e-13); a QP answered wrongly by the Newton moves the
+    // plan by far more than 1e-6.
+    assert!(worst_cost < 1e-9, "cost {worst_cost:.2e}");
+    assert!(worst_u < 1e-6, "thrust {worst_u:.2e}");
+    // The guess is exercised: thrust saturates in much of this stretch, and
+    // the Newton's answers are the rule (measured 394 of 400; with the
+    // bounds' signs swapped in the guess, 261, the corrections mending some).
+    assert!(saturated >= ticks / 4, "{saturated} solves saturated");
+    assert!(all_newton >= ticks * 9 / 10, "{all_newton} of {ticks}");
+    assert_eq!(first.qp_fallbacks(), 0);
 }

@@ -14,11 +14,13 @@
 //!     (start = 0 starts a fresh, cold solver; otherwise it warm-starts from its own
 //!     previous plan shifted by one tick).
 //! etqmpc-bench closed-loop [--reps R] [--qp-solver NAME] [--horizon N] [--qp-active-set B]
+//!     [--qp-first-active-set B]
 //!     Case I, 20 s: controller CPU seconds per simulated second (thread CPU time around
 //!     each controller tick) for ETQMPC and periodic MPC, quantized and exact feedback,
 //!     the wall time of each solve (median, p99, max), the whole-run time, and the
 //!     reference the peers' closed loop follows; `--horizon` replaces Case I's N,
-//!     `--qp-active-set` its `nmpc.qp_active_set`.
+//!     `--qp-active-set` its `nmpc.qp_active_set`, `--qp-first-active-set` its
+//!     `nmpc.qp_first_active_set`.
 //! ```
 
 mod cpu;

@@ -223,6 +223,9 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     if let Some(on) = args.opt::<bool>("qp-active-set")? {
         overrides.push(("qp_active_set", json!(on)));
     }
+    if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
+        overrides.push(("qp_first_active_set", json!(on)));
+    }
     if let Some(n) = args.opt::<usize>("horizon")? {
         overrides.push(("horizon", json!(n)));
     }

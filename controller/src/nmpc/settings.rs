@@ -83,6 +83,17 @@ pub struct NmpcSettings {
     /// is 0.5-0.85x the interior point's alone, paired runs of `make bench`;
     /// false gives the interior point alone, as before the Newton).
     pub qp_active_set: bool,
+    /// Riccati solver only: try the active-set Newton on the first QP of each
+    /// SQP solve too, from the thrusts the warm start (the shifted plan) holds
+    /// at a bound and the terminal cone inactive; verified as above, the
+    /// interior point where it does not verify. Default false. Measured on the
+    /// Case I closed loop (`etqmpc-bench closed-loop --horizon N`, README
+    /// "Performance"): at N = 100 it answers 99.9 % of the first QPs it tries,
+    /// periodic MPC's p99 solve falls from 2.5-2.9 to 0.7-1.0 ms and its CPU by
+    /// 18-27 %; at N = 20 and 50 its CPU by 14-19 %; at N = 5 on quantized
+    /// feedback, where the cone is often in its penalty regime, 29 % of the
+    /// tries fail and ETQMPC costs 7-30 % more. So: true for long horizons.
+    pub qp_first_active_set: bool,
 }
 
 impl Default for NmpcSettings {
@@ -111,6 +122,7 @@ impl Default for NmpcSettings {
             qp_static_regularization: 1e-13,
             qp_solver: QpSolverKind::Riccati,
             qp_active_set: true,
+            qp_first_active_set: false,
         }
     }
 }

@@ -435,6 +435,17 @@ impl Model for Controller {
                  (verified; the interior point where it does not verify); false: interior point only",
             ),
         );
+        v.push(
+            Variable::boolean("nmpc.qpFirstActiveSet", |m: &mut Self| {
+                &mut m.data.params.qp_first_active_set
+            })
+            .parameter()
+            .describe(
+                "try the active-set Newton on the first QP of each NMPC solve too, from the thrusts \
+                 the warm start holds at a bound (verified, else the interior point); worth it at \
+                 long horizons (N = 20-100), not at N = 5 on quantized feedback",
+            ),
+        );
         v
     }
 
@@ -653,6 +664,7 @@ mod tests {
             "link.messagesLost",
             "link.bitsSent",
             "nmpc.qpActiveSet",
+            "nmpc.qpFirstActiveSet",
         ] {
             expected.push(n.into());
         }

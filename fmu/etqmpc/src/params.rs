@@ -23,6 +23,8 @@ pub(crate) struct Params {
     pub(crate) link: LinkParams,
     /// `nmpc.qp_active_set`: the active-set Newton for the QPs after the first.
     pub(crate) qp_active_set: bool,
+    /// `nmpc.qp_first_active_set`: the Newton tried on the first QP too.
+    pub(crate) qp_first_active_set: bool,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -122,6 +124,7 @@ impl Default for Params {
             quant_frame: 0,
             link: LinkParams::default(),
             qp_active_set: s.nmpc.qp_active_set,
+            qp_first_active_set: s.nmpc.qp_first_active_set,
         }
     }
 }
@@ -199,6 +202,7 @@ impl Params {
         s.feedback.quantizer.delta = self.quant_delta;
         s.feedback.quantize = self.quantize;
         s.nmpc.qp_active_set = self.qp_active_set;
+        s.nmpc.qp_first_active_set = self.qp_first_active_set;
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))

@@ -497,29 +497,52 @@ fn the_link_in_the_fmu_equals_the_scenario_runners() {
     );
 }
 
-#[test]
-fn the_active_set_parameter_equals_the_scenario_runners() {
-    // `nmpc.qpActiveSet` reaches the NMPC: switched off (it is on by default),
-    // the FMU's Case I closed loop equals Scenario::run with
-    // `nmpc.qp_active_set = false`, bit for bit, and differs from the default's
-    // (the quantized run parts from it at a trigger decision).
+/// A Boolean NMPC parameter reaches the NMPC: set to `value` (the other of its
+/// default), the FMU's Case I closed loop equals Scenario::run with the setting
+/// `set` makes, bit for bit, and differs from the default's (the quantized run
+/// parts from it at a trigger decision).
+fn boolean_parameter_equals_the_scenario_runners(
+    name: &str,
+    value: bool,
+    set: impl Fn(&mut controller::nmpc::NmpcSettings, bool),
+) {
     let mut s = Scenario::case(1).unwrap();
-    assert!(s.controller.nmpc.qp_active_set, "the default changed");
-    s.controller.nmpc.qp_active_set = false;
+    let default = s.run(ControllerKind::Etqmpc, false).unwrap();
+    set(&mut s.controller.nmpc, value);
     let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
-    let (c, st) = try_controller("active-set", &s, &s.uuv0, |c: &Instance| {
-        assert_eq!(c.set_bool(&["nmpc.qpActiveSet"], &[false]), Status::Ok);
+    let (c, st) = try_controller(name, &s, &s.uuv0, |c: &Instance| {
+        assert_eq!(c.set_bool(&[name], &[value]), Status::Ok);
     });
     assert_eq!(st, Status::Ok, "{:?}", c.take_log());
     let du = largest_thrust_difference(&c, 1, &reference);
-    assert!(du <= 1e-12, "thrust differs by {du:e}");
+    assert!(du <= 1e-12, "{name}: thrust differs by {du:e}");
     let (_, n) = c.get_int(&["solves"]);
     assert_eq!(n[0] as u64, reference.metrics.solves);
-    let default = Scenario::case(1)
-        .unwrap()
-        .run(ControllerKind::Etqmpc, false)
-        .unwrap();
-    assert_ne!(reference.metrics.solves, default.metrics.solves);
+    assert_ne!(reference.metrics.solves, default.metrics.solves, "{name}");
+}
+
+#[test]
+fn the_active_set_parameter_equals_the_scenario_runners() {
+    // On by default; switched off here.
+    assert!(Scenario::case(1).unwrap().controller.nmpc.qp_active_set);
+    boolean_parameter_equals_the_scenario_runners("nmpc.qpActiveSet", false, |n, v| {
+        n.qp_active_set = v
+    });
+}
+
+#[test]
+fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
+    // Off by default; switched on here.
+    assert!(
+        !Scenario::case(1)
+            .unwrap()
+            .controller
+            .nmpc
+            .qp_first_active_set
+    );
+    boolean_parameter_equals_the_scenario_runners("nmpc.qpFirstActiveSet", true, |n, v| {
+        n.qp_first_active_set = v
+    });
 }
 
 #[test]

@@ -126,6 +126,32 @@ impl RiccatiCache {
         true
     }
 
+    /// The set a first QP suggests: a thrust held where the linearisation
+    /// point is within `margin` (in units of `u_scale`) of its bound (a plan's
+    /// thrust is clipped to the bound where the QP's step overshoots it, and
+    /// ends within about the QP tolerance inside it where the interior point
+    /// holds it there; with a margin of zero, measured at N = 100, periodic MPC
+    /// had 4 solves over 2 ms instead of none), the cone inactive. With
+    /// nothing held the first set is the unconstrained QP, whose violated
+    /// bounds the corrections then hold. (Guessing the cone from the warm start's
+    /// terminal error was measured worse: at N = 100 the warm start lies
+    /// outside the terminal set and the solution inside, and no try with the
+    /// penalty regime verified.)
+    pub fn guess_held_thrusts(&self, set: &mut ActiveSet, margin: f64) {
+        for k in 0..self.n {
+            for i in 0..6 {
+                set.thrust[k][i] = if self.u_ub[k][i] <= margin {
+                    1
+                } else if self.u_lb[k][i] >= -margin {
+                    -1
+                } else {
+                    0
+                };
+            }
+        }
+        set.cone = Cone::Inactive;
+    }
+
     /// Solve `d` on `set` from the zero point `load` left (x_0 = dx0):
     /// `Some(factorisations)` with the solution in `pt` (primal, dynamics
     /// multipliers, slacks) and `set` then the solution's; `None` leaves `pt`'s

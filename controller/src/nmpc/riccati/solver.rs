@@ -30,6 +30,8 @@ pub struct RiccatiQp {
     /// Whether QPs after the first try the active-set Newton, and the active
     /// set of the last solve (`set.ready`: it is that solution's).
     active_set: bool,
+    /// Whether the first QP of a solve tries the Newton too (`qp_first_active_set`).
+    first_active_set: bool,
     set: ActiveSet,
     /// QPs solved by the active-set Newton since construction.
     active_set_solves: u64,
@@ -39,6 +41,7 @@ impl RiccatiQp {
     pub fn new(settings: &NmpcSettings) -> Self {
         let mut qp = Self::with_tolerance(settings.horizon, settings.qp_tol, settings.qp_max_iter);
         qp.active_set = settings.qp_active_set;
+        qp.first_active_set = settings.qp_first_active_set;
         qp
     }
 
@@ -51,6 +54,7 @@ impl RiccatiQp {
             max_iter,
             warm_ready: false,
             active_set: false,
+            first_active_set: false,
             set: ActiveSet::new(n),
             active_set_solves: 0,
         }
@@ -63,9 +67,35 @@ impl RiccatiQp {
 
     /// Solve `data`; on success the solution is in `sol`. Any other status
     /// leaves `sol` unspecified (the caller falls back to Clarabel).
+    ///
+    /// With `qp_first_active_set` the active-set Newton is tried first, on the
+    /// thrusts the linearisation point holds at a bound and the cone inactive
+    /// (nothing from an earlier solve: the guess comes from the data alone, so
+    /// FMU state snapshots stay exact); where it does not verify, the interior
+    /// point as without it.
     pub fn solve(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
         self.set.ready = false;
+        if self.first_active_set && self.check(data).is_none() {
+            self.load(data, false);
+            self.cache.guess_held_thrusts(&mut self.set, self.tol);
+            if let Some(outcome) = self.solve_on_set(data, sol) {
+                return outcome;
+            }
+        }
         self.solve_from(data, sol, false)
+    }
+
+    /// The active-set Newton on `set` from the point `load` left; the solution
+    /// into `sol` where it verifies, else `None` (`set` then unspecified).
+    fn solve_on_set(&mut self, data: &QpData, sol: &mut QpSolution) -> Option<QpOutcome> {
+        let factorisations = self.cache.solve_active_set(data, &mut self.set)?;
+        self.set.ready = true;
+        self.active_set_solves += 1;
+        self.write(data, sol);
+        Some(QpOutcome {
+            status: QpStatus::Solved,
+            iterations: factorisations,
+        })
     }
 
     /// As [`RiccatiQp::solve`], for a QP that differs from the last one solved
@@ -89,14 +119,8 @@ impl RiccatiQp {
             let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
             if guessed {
                 self.load(data, true);
-                if let Some(factorisations) = self.cache.solve_active_set(data, &mut self.set) {
-                    self.set.ready = true;
-                    self.active_set_solves += 1;
-                    self.write(data, sol);
-                    return QpOutcome {
-                        status: QpStatus::Solved,
-                        iterations: factorisations,
-                    };
+                if let Some(outcome) = self.solve_on_set(data, sol) {
+                    return outcome;
                 }
             }
             self.set.ready = false;
