@@ -130,10 +130,11 @@ impl RiccatiCache {
     /// point is within `margin` (in units of `u_scale`) of its bound (a plan's
     /// thrust is clipped to the bound where the QP's step overshoots it, and
     /// ends within about the QP tolerance inside it where the interior point
-    /// holds it there; with a margin of zero, measured at N = 100, periodic MPC
-    /// had 4 solves over 2 ms instead of none), the cone inactive. With
-    /// nothing held the first set is the unconstrained QP, whose violated
-    /// bounds the corrections then hold. (Guessing the cone from the warm start's
+    /// holds it there), the cone inactive. With nothing held the first set is
+    /// the unconstrained QP, whose violated bounds the corrections then hold
+    /// (trying only where something is held, and the interior point
+    /// otherwise, left 4 of 2000 periodic-MPC solves at N = 100 over 2 ms
+    /// instead of none). (Guessing the cone from the warm start's
     /// terminal error was measured worse: at N = 100 the warm start lies
     /// outside the terminal set and the solution inside, and no try with the
     /// penalty regime verified.)
