@@ -198,3 +198,45 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
     assert!(all_newton >= ticks * 9 / 10, "{all_newton} of {ticks}");
     assert_eq!(first.qp_fallbacks(), 0);
 }
+
+/// A solve depends on nothing but its inputs and the plan buffers (what an FMU
+/// state snapshot keeps) with the first-QP Newton on too: at every tick of a
+/// nominal closed loop through Case I's saturated acceleration, a fresh NMPC
+/// given the running one's plan solves bit for bit as it does. With the later
+/// QPs' Newton off, their interior point warm-starts from the last QP's, which
+/// must then be this solve's, not a point left from an earlier one.
+#[test]
+fn first_qp_newton_keeps_each_solve_independent_of_the_earlier_ones() {
+    let plan = case_one_plan();
+    let uuv = Uuv::default();
+    for qp_active_set in [false, true] {
+        let settings = NmpcSettings {
+            horizon: 20,
+            max_iter: 100,
+            qp_active_set,
+            qp_first_active_set: true,
+            ..Default::default()
+        };
+        let mut running = Nmpc::new(settings.clone(), uuv.clone()).unwrap();
+        let mut x = plan.reference(5.0);
+        x[0] -= 0.05;
+        let mut u = Thrust::zeros();
+        for tick in 0..150 {
+            let t = 5.0 + 0.01 * tick as f64;
+            let mut fresh = Nmpc::new(settings.clone(), uuv.clone()).unwrap();
+            fresh.import_plan(&running.export_plan()).unwrap();
+            for nm in [&mut running, &mut fresh] {
+                for (j, r) in nm.references_mut().iter_mut().enumerate() {
+                    *r = plan.reference(t + 0.01 * j as f64);
+                }
+            }
+            let shift = usize::from(tick > 0);
+            let a = running.solve(&x, &u, shift).unwrap();
+            let b = fresh.solve(&x, &u, shift).unwrap();
+            assert_eq!(a, b, "qp_active_set {qp_active_set}, tick {tick}");
+            assert_eq!(running.planned_thrust(), fresh.planned_thrust());
+            u = running.planned_thrust()[0];
+            x = uuv.rk4(&x, &u, &controller::Wrench::zeros(), 0.01);
+        }
+    }
+}

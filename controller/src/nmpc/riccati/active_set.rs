@@ -93,7 +93,7 @@ fn cone_norm(d: &QpData, xn: &State) -> Option<(f64, State, Mat8)> {
 
 impl RiccatiCache {
     /// The active set of the interior-point solution in `pt`: a bound is active
-    /// where its multiplier exceeds its slack (a warm `load` keeps both); the
+    /// where its multiplier exceeds its slack (a warm `reset_point` keeps both); the
     /// cone on its boundary where its multiplier exceeds its slack with the
     /// terminal slack zero, starting from that multiplier. False where a
     /// velocity row is active: the Newton here does not model the box.
@@ -153,7 +153,7 @@ impl RiccatiCache {
         set.cone = Cone::Inactive;
     }
 
-    /// Solve `d` on `set` from the zero point `load` left (x_0 = dx0):
+    /// Solve `d` on `set` from the zero point `reset_point` left (x_0 = dx0):
     /// `Some(factorisations)` with the solution in `pt` (primal, dynamics
     /// multipliers, slacks) and `set` then the solution's; `None` leaves `pt`'s
     /// primal and multipliers unspecified (the caller restarts cold).

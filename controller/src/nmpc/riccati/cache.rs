@@ -143,7 +143,7 @@ pub struct RiccatiCache {
     pub feedforward: Vec<Thrust>,
     pub chol: Vec<Chol6>,
     /// Nonzero rows of each column of `A_k` and of `B_k` (`sparse::column_masks`,
-    /// set with the data by the solver's `load`): the products skip the rest.
+    /// set with the data by the solver's `load_data`): the products skip the rest.
     pub mask_a: Vec<[u8; 8]>,
     pub mask_b: Vec<[u8; 6]>,
     /// Scales of the data for the relative stopping tests.

@@ -492,7 +492,7 @@ impl RiccatiCache {
     /// least `mu`: with `s` only `mu / z0` inside (the terminal multiplier is
     /// about `l1 = 1e4`) its NT scaling broke down often enough that the Case I
     /// run needed 23 % more iterations (26.5 per solve against 21.3).
-    /// The deltas must be zero (`x[0] = dx0`), as the solver's warm `load` leaves them.
+    /// The deltas must be zero (`x[0] = dx0`), as the solver's warm `reset_point` leaves them.
     pub fn warm_point(&mut self, d: &QpData, mu: f64) {
         let n = self.n;
         self.residuals_at_zero_slacks(d);

@@ -75,19 +75,26 @@ impl RiccatiQp {
     /// point as without it.
     pub fn solve(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
         self.set.ready = false;
-        if self.first_active_set && self.check(data).is_none() {
-            self.load(data, false);
+        if let Some(failed) = self.check_and_load(data) {
+            return failed;
+        }
+        if self.first_active_set {
+            self.reset_point(data, false);
             self.cache.guess_held_thrusts(&mut self.set, self.tol);
             if let Some(outcome) = self.solve_on_set(data, sol) {
                 return outcome;
             }
         }
-        self.solve_from(data, sol, false)
+        self.interior_point(data, sol, false)
     }
 
-    /// The active-set Newton on `set` from the point `load` left; the solution
-    /// into `sol` where it verifies, else `None` (`set` then unspecified).
+    /// The active-set Newton on `set` from the point `reset_point` left; the
+    /// solution into `sol` where it verifies, else `None` (`set` then
+    /// unspecified). Either way the point is no interior-point solution, so no
+    /// later QP warm-starts from it (which would make a solve depend on an
+    /// earlier one's multipliers).
     fn solve_on_set(&mut self, data: &QpData, sol: &mut QpSolution) -> Option<QpOutcome> {
+        self.warm_ready = false;
         let factorisations = self.cache.solve_active_set(data, &mut self.set)?;
         self.set.ready = true;
         self.active_set_solves += 1;
@@ -115,25 +122,29 @@ impl RiccatiQp {
     /// failures to restart after: too little to be worth moving every quantized
     /// result.)
     pub fn solve_warm(&mut self, data: &QpData, sol: &mut QpSolution) -> QpOutcome {
-        if self.active_set && (self.set.ready || self.warm_ready) && self.check(data).is_none() {
+        if let Some(failed) = self.check_and_load(data) {
+            self.set.ready = false;
+            return failed;
+        }
+        if self.active_set && (self.set.ready || self.warm_ready) {
             let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
             if guessed {
-                self.load(data, true);
+                self.reset_point(data, true);
                 if let Some(outcome) = self.solve_on_set(data, sol) {
                     return outcome;
                 }
             }
             self.set.ready = false;
-            return self.solve_from(data, sol, false);
+            return self.interior_point(data, sol, false);
         }
         if !self.warm_ready {
-            return self.solve_from(data, sol, false);
+            return self.interior_point(data, sol, false);
         }
-        let first = self.solve_from(data, sol, true);
+        let first = self.interior_point(data, sol, true);
         if first.status == QpStatus::Solved {
             return first;
         }
-        let second = self.solve_from(data, sol, false);
+        let second = self.interior_point(data, sol, false);
         QpOutcome {
             status: second.status,
             iterations: first.iterations + second.iterations,
@@ -154,13 +165,22 @@ impl RiccatiQp {
         None
     }
 
-    /// One interior-point solve; `warm` only where `warm_ready` holds.
-    fn solve_from(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
-        self.warm_ready = false;
+    /// `check`, and where the data pass it `load_data`; the failed outcome otherwise.
+    fn check_and_load(&mut self, data: &QpData) -> Option<QpOutcome> {
         if let Some(status) = self.check(data) {
-            return QpOutcome::failed(status);
+            self.warm_ready = false;
+            return Some(QpOutcome::failed(status));
         }
-        self.load(data, warm);
+        self.load_data(data);
+        None
+    }
+
+    /// One interior-point solve of the data `load_data` set, from a point
+    /// reset here (so also after a Newton that did not verify); `warm` only
+    /// where `warm_ready` holds.
+    fn interior_point(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
+        self.warm_ready = false;
+        self.reset_point(data, warm);
         if self.cache.solve_unconstrained(data) {
             // Nothing active: the next QP's active-set Newton starts from that.
             self.set.clear();
@@ -270,9 +290,9 @@ impl RiccatiQp {
         }
     }
 
-    /// Copy the data the solver rescales (thrust in units of `u_scale`) and the
-    /// data norms of the stopping test.
-    fn load(&mut self, d: &QpData, warm: bool) {
+    /// Copy the data the solver rescales (thrust in units of `u_scale`), the
+    /// column masks of `A_k` and `B_k`, and the data norms of the stopping test.
+    fn load_data(&mut self, d: &QpData) {
         let c = &mut self.cache;
         let s = d.u_scale;
         let mut nh = d
@@ -297,7 +317,12 @@ impl RiccatiQp {
         }
         c.norm_h = nh.max(d.dx0.amax());
         c.norm_q = nq;
-        let pt = &mut c.pt;
+    }
+
+    /// The start of a solve: zero deltas (x_0 = dx0), and with `warm` false
+    /// every multiplier and slack zero.
+    fn reset_point(&mut self, d: &QpData, warm: bool) {
+        let pt = &mut self.cache.pt;
         // The unconstrained try starts from zero deltas either way.
         pt.x.iter_mut().for_each(|v| v.fill(0.0));
         pt.x[0] = d.dx0;

@@ -11,7 +11,7 @@ use super::Mat8;
 use crate::nmpc::qp::{QpData, VEL};
 
 impl RiccatiCache {
-    /// Solve the equality-constrained QP from the zero point that `load` left;
+    /// Solve the equality-constrained QP from the zero point that `reset_point` left;
     /// on success (finite and feasible) the solution is in `pt` and true is
     /// returned, otherwise `pt` is left as it was.
     pub fn solve_unconstrained(&mut self, d: &QpData) -> bool {
