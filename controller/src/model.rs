@@ -521,7 +521,7 @@ mod tests {
     }
 
     /// An RK4 step's Jacobians have the exact zeros that the Riccati
-    /// factorisation skips (`crate::sparse`): nothing depends on the position,
+    /// factorisation skips (`nmpc::riccati::sparse`): nothing depends on the position,
     /// heave is decoupled, the thrusters split into two groups.
     #[test]
     fn rk4_jacobians_have_the_structural_zeros() {

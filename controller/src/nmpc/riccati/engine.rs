@@ -255,6 +255,9 @@ impl RiccatiCache {
             if k >= 1 {
                 let pa_t = sparse::mul(p, a, &ma).transpose();
                 // `(A' P A + hux' gain)'`, column by column: it is symmetrised.
+                // (This is `sparse::tr_mul(&pa_t, a, &ma)` accumulated in place;
+                // the product and an add measured 565 against 555 us per SQP
+                // solve at N = 100, bit-identical.)
                 let mut pk_t = gain.transpose() * hux;
                 for i in 0..8 {
                     let ai = a.column(i).into_owned();

@@ -81,11 +81,7 @@ pub fn mul<const L: usize, const C: usize>(
     m: &SMatrix<f64, 8, C>,
     masks: &[u8; C],
 ) -> SMatrix<f64, L, C> {
-    let mut out = SMatrix::<f64, L, C>::zeros();
-    for (j, mask) in masks.iter().enumerate() {
-        out.set_column(j, &combine(v, &m.column(j).into_owned(), *mask));
-    }
-    out
+    by_columns(v, m, masks, combine)
 }
 
 /// `U' M` as nalgebra's `U.tr_mul(M)` sums it (an 8-long dot per entry), from
@@ -96,9 +92,21 @@ pub fn tr_mul<const L: usize, const C: usize>(
     m: &SMatrix<f64, 8, C>,
     masks: &[u8; C],
 ) -> SMatrix<f64, L, C> {
+    by_columns(u_t, m, masks, combine_pairs)
+}
+
+/// Column `j` of the product: `sum` of `v`'s columns weighted by column `j`
+/// of `m`, over the set bits of `masks[j]`.
+#[inline(always)]
+fn by_columns<const L: usize, const C: usize>(
+    v: &SMatrix<f64, L, 8>,
+    m: &SMatrix<f64, 8, C>,
+    masks: &[u8; C],
+    sum: impl Fn(&SMatrix<f64, L, 8>, &State, u8) -> SVector<f64, L>,
+) -> SMatrix<f64, L, C> {
     let mut out = SMatrix::<f64, L, C>::zeros();
     for (j, mask) in masks.iter().enumerate() {
-        out.set_column(j, &combine_pairs(u_t, &m.column(j).into_owned(), *mask));
+        out.set_column(j, &sum(v, &m.column(j).into_owned(), *mask));
     }
     out
 }
