@@ -295,12 +295,13 @@ def run(args):
     # (the replay above activates none): Case I run at N = 100, wall time per
     # solve; one run each, the two settings back to back.
     long_horizon = None if args.quick else closed_loop(args.bin, ["--horizon", "100"])["runs"]
-    # `nmpc.qp_first_active_set` (off by default): the Newton tried on the first
-    # QP of each solve too, at N = 100 and at Case I's own N; one run each.
-    first_flag = ["--qp-first-active-set", "true"]
+    # `nmpc.qp_first_active_set_min_horizon` (default 8): the Newton tried on the
+    # first QP of each solve too, from N = 8 up. Each horizon with the choice its
+    # default does not make: on at Case I's N = 5, off at N = 100; one run each.
     first_active_set = None if args.quick else {
-        "runs": closed_loop(args.bin, first_flag)["runs"],
-        "runs_n100": closed_loop(args.bin, first_flag + ["--horizon", "100"])["runs"],
+        "runs_on": closed_loop(args.bin, ["--qp-first-active-set", "true"])["runs"],
+        "runs_n100_off": closed_loop(args.bin, ["--qp-first-active-set", "false",
+                                                "--horizon", "100"])["runs"],
     }
     other_active_set = None if args.quick else {
         "qp_active_set": other_as,
@@ -336,7 +337,7 @@ def run(args):
         "closed_loop_horizon": first["horizon"],
         "closed_loop_n100": long_horizon,
         "closed_loop_other_qp_active_set": other_active_set,
-        "closed_loop_qp_first_active_set": first_active_set,
+        "closed_loop_other_first_qp_active_set": first_active_set,
         "closed_loop_detail": {"ours": runs, "ours_portable": portable,
                                "acados_rti_every_step": ac,
                                "acados_rti_on_quantized_states": acq},
@@ -468,14 +469,15 @@ def print_table(s, horizons):
               f"{other['runs']['etqmpc']['controller_cpu_s_per_sim_s'] / c['acados_rti_on_quantized_states']:.2f};"
               f" whole run {other['runs']['etqmpc']['realtime_factor']:.0f}x real time")
     q_as = f"qp_active_set = {str(other.get('qp_active_set')).lower()}"
-    first = s.get("closed_loop_qp_first_active_set") or {}
+    first = s.get("closed_loop_other_first_qp_active_set") or {}
     for title, block in ((f"Case I (N = {s.get('closed_loop_horizon')})",
                           s["closed_loop_detail"]["ours"]),
                          ("Case I at N = 100", s.get("closed_loop_n100")),
                          (f"Case I, {q_as}", other.get("runs")),
                          (f"Case I at N = 100, {q_as}", other.get("runs_n100")),
-                         ("Case I, qp_first_active_set = true", first.get("runs")),
-                         ("Case I at N = 100, qp_first_active_set = true", first.get("runs_n100"))):
+                         ("Case I, first QP's Newton on (default off at N < 8)", first.get("runs_on")),
+                         ("Case I at N = 100, first QP's Newton off (default on)",
+                          first.get("runs_n100_off"))):
         if not block:
             continue
         print(f"\n{title}: wall time per solve, us (median / p99 / max, solves over 2 ms;"

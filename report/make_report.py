@@ -474,8 +474,9 @@ def bench_section(rep: Report, bench_path: Path) -> None:
     for title, runs in ((f"Case I (N = {b.get('closed_loop_horizon', '?')})",
                          (b.get("closed_loop_detail") or {}).get("ours")),
                         ("Case I at N = 100", b.get("closed_loop_n100")),
-                        ("Case I at N = 100 with nmpc.qp_first_active_set = true",
-                         (b.get("closed_loop_qp_first_active_set") or {}).get("runs_n100"))):
+                        ("Case I at N = 100 with the first QP's Newton off "
+                         "(nmpc.qp_first_active_set_min_horizon = 201; default 8)",
+                         (b.get("closed_loop_other_first_qp_active_set") or {}).get("runs_n100_off"))):
         rows = [[k, v["solve_us"]["median"] / 1e3, v["solve_us"]["p99"] / 1e3,
                  v["solve_us"]["max"] / 1e3, f"{v['solve_us']['over_2ms']} of {v['solves']}"]
                 for k, v in (runs or {}).items() if "solve_us" in v]

@@ -2,7 +2,9 @@
 //! Case I result, and the same SQP solutions at a fixed sequence of states.
 
 use controller::docking::ControllerKind;
-use controller::nmpc::{Nmpc, NmpcSettings, QpSolverKind};
+use controller::nmpc::{
+    Nmpc, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER,
+};
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::{Run, Scenario};
 use controller::{State, Thrust, Uuv};
@@ -128,11 +130,11 @@ fn case_one_on_both_paths() {
     }
 }
 
-/// `qp_first_active_set`: the first QP of each solve tried by the active-set
+/// `qp_first_active_set_min_horizon`: the first QP of each solve tried by the active-set
 /// Newton (from the thrusts the warm start holds at a bound) gives the SQP the
 /// same solutions as the interior point, and answers nearly every first QP at
 /// a long horizon. A nominal closed loop at N = 20 through Case I's saturated
-/// acceleration (t = 5-9 s), driven by the default solver; the other solves
+/// acceleration (t = 5-9 s), driven by the solver with it off; the other solves
 /// the same states, warm-started from its own plans.
 #[test]
 fn first_qp_newton_gives_the_interior_points_solutions() {
@@ -142,7 +144,11 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
         let s = NmpcSettings {
             horizon: 20,
             max_iter: 100,
-            qp_first_active_set: first,
+            qp_first_active_set_min_horizon: if first {
+                FIRST_QP_ACTIVE_SET_ALWAYS
+            } else {
+                FIRST_QP_ACTIVE_SET_NEVER
+            },
             ..Default::default()
         };
         Nmpc::new(s, uuv.clone()).unwrap()
@@ -166,7 +172,7 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
         let i_f = first.solve(&x, &u, shift).unwrap();
         assert!(ib.converged && i_f.converged, "t = {t}: {ib:?} {i_f:?}");
         // Every QP of the solve by the Newton: the first one included (the
-        // default never answers a first QP by it).
+        // other never answers a first QP by it).
         all_newton += usize::from(i_f.qp_active_set as usize == i_f.iterations);
         assert!((ib.qp_active_set as usize) < ib.iterations);
         let held = base
@@ -214,7 +220,7 @@ fn first_qp_newton_keeps_each_solve_independent_of_the_earlier_ones() {
             horizon: 20,
             max_iter: 100,
             qp_active_set,
-            qp_first_active_set: true,
+            qp_first_active_set_min_horizon: FIRST_QP_ACTIVE_SET_ALWAYS,
             ..Default::default()
         };
         let mut running = Nmpc::new(settings.clone(), uuv.clone()).unwrap();

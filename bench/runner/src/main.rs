@@ -19,8 +19,9 @@
 //!     each controller tick) for ETQMPC and periodic MPC, quantized and exact feedback,
 //!     the wall time of each solve (median, p99, max), the whole-run time, and the
 //!     reference the peers' closed loop follows; `--horizon` replaces Case I's N,
-//!     `--qp-active-set` its `nmpc.qp_active_set`, `--qp-first-active-set` its
-//!     `nmpc.qp_first_active_set`.
+//!     `--qp-active-set` its `nmpc.qp_active_set`; `--qp-first-active-set true|false`
+//!     tries the Newton on the first QP at every horizon or at none (its
+//!     `nmpc.qp_first_active_set_min_horizon` 1 or 201; default: from N = 8).
 //! ```
 
 mod cpu;

@@ -223,8 +223,14 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     if let Some(on) = args.opt::<bool>("qp-active-set")? {
         overrides.push(("qp_active_set", json!(on)));
     }
+    // On or off at every horizon, whatever the default's threshold says.
     if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
-        overrides.push(("qp_first_active_set", json!(on)));
+        let from = if on {
+            controller::nmpc::FIRST_QP_ACTIVE_SET_ALWAYS
+        } else {
+            controller::nmpc::FIRST_QP_ACTIVE_SET_NEVER
+        };
+        overrides.push(("qp_first_active_set_min_horizon", json!(from)));
     }
     if let Some(n) = args.opt::<usize>("horizon")? {
         overrides.push(("horizon", json!(n)));

@@ -6,5 +6,7 @@ pub mod riccati;
 mod settings;
 mod sqp;
 
-pub use settings::{NmpcSettings, QpSolverKind, MAX_HORIZON};
+pub use settings::{
+    NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER, MAX_HORIZON,
+};
 pub use sqp::{Nmpc, PlanBuffers, SolveFailure, SolveInfo};

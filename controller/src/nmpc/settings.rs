@@ -83,17 +83,21 @@ pub struct NmpcSettings {
     /// is 0.5-0.85x the interior point's alone, paired runs of `make bench`;
     /// false gives the interior point alone, as before the Newton).
     pub qp_active_set: bool,
-    /// Riccati solver only: try the active-set Newton on the first QP of each
-    /// SQP solve too, from the thrusts the warm start (the shifted plan) holds
-    /// at a bound and the terminal cone inactive; verified as above, the
-    /// interior point where it does not verify. Default false. Measured on the
-    /// Case I closed loop (`etqmpc-bench closed-loop --horizon N`, README
-    /// "Performance"): at N = 100 it answers 99.9 % of the first QPs it tries,
-    /// periodic MPC's p99 solve falls from 2.5-2.9 to 0.7-1.0 ms and its CPU by
-    /// 18-27 %; at N = 20 and 50 its CPU by 14-19 %; at N = 5 on quantized
-    /// feedback, where the cone is often in its penalty regime, 29 % of the
-    /// tries fail and ETQMPC costs 7-30 % more. So: true for long horizons.
-    pub qp_first_active_set: bool,
+    /// Riccati solver only: from this horizon up, the active-set Newton is tried
+    /// on the first QP of each SQP solve too, from the thrusts the warm start
+    /// (the shifted plan) holds at a bound and the terminal cone inactive;
+    /// verified as above, the interior point where it does not verify
+    /// (default 8; 1..=201: 1 tries it at every horizon, 201 at none). The guess
+    /// fails where the terminal slack is active at the solution, which on Case
+    /// I's quantized feedback is common at short horizons and rare at long ones
+    /// (ETQMPC: in 53 % of the solves at N = 5, 37 % at 6, 14 % at 7, 8 % at 8,
+    /// 4 % at 10, none at 100). Case I closed loop, six rounds of
+    /// `etqmpc-bench closed-loop --horizon N` on against off, CPU per simulated
+    /// s, median round (README "Performance"): ETQMPC +15 % at N = 5, +9 % at
+    /// 6, 0 at 7, -3 % at 8, -13 % at 10, -6 % at 20; periodic MPC +11 %, -7 %,
+    /// then -19..-24 % from N = 7 up; at N = 100 periodic MPC's p99 solve falls
+    /// from 2.5-2.9 to 0.7-1.0 ms.
+    pub qp_first_active_set_min_horizon: usize,
 }
 
 impl Default for NmpcSettings {
@@ -122,13 +126,19 @@ impl Default for NmpcSettings {
             qp_static_regularization: 1e-13,
             qp_solver: QpSolverKind::Riccati,
             qp_active_set: true,
-            qp_first_active_set: false,
+            qp_first_active_set_min_horizon: 8,
         }
     }
 }
 
 /// Largest horizon accepted (memory is sized up front from it).
 pub const MAX_HORIZON: usize = 200;
+
+/// `qp_first_active_set_min_horizon` that tries the first QP's Newton at every horizon.
+pub const FIRST_QP_ACTIVE_SET_ALWAYS: usize = 1;
+
+/// `qp_first_active_set_min_horizon` that never tries it.
+pub const FIRST_QP_ACTIVE_SET_NEVER: usize = MAX_HORIZON + 1;
 
 impl NmpcSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -154,6 +164,12 @@ impl NmpcSettings {
             self.qp_static_regularization,
             1e-16,
             1e-4,
+        )?;
+        error::int_in_range(
+            "qp_first_active_set_min_horizon",
+            self.qp_first_active_set_min_horizon,
+            FIRST_QP_ACTIVE_SET_ALWAYS,
+            FIRST_QP_ACTIVE_SET_NEVER,
         )?;
         if self.qp_max_iter == 0 {
             return Err(ConfigError::new("qp_max_iter", "must be >= 1, got 0"));
@@ -196,6 +212,12 @@ impl NmpcSettings {
         r / self.p[channel].sqrt()
     }
 
+    /// Whether the first QP of each solve tries the active-set Newton
+    /// (`qp_first_active_set_min_horizon`).
+    pub fn first_qp_active_set(&self) -> bool {
+        self.horizon >= self.qp_first_active_set_min_horizon
+    }
+
     /// `V(e) = ||e||_P^2` with the terminal weight (the dual-mode switch uses it too).
     pub fn terminal_value(&self, e: &crate::State) -> f64 {
         e.iter()
@@ -216,6 +238,20 @@ mod tests {
         assert_eq!(s.horizon, 5);
         assert_eq!(s.p[7], 10.0);
         assert_eq!(s.tightening(5, 4), 0.0);
+        // The default horizon is below the first QP's Newton threshold.
+        assert!(!s.first_qp_active_set());
+        let long = NmpcSettings {
+            horizon: 8,
+            ..Default::default()
+        };
+        assert!(long.first_qp_active_set());
+        let never = NmpcSettings {
+            horizon: MAX_HORIZON,
+            qp_first_active_set_min_horizon: FIRST_QP_ACTIVE_SET_NEVER,
+            ..Default::default()
+        };
+        never.validate().unwrap();
+        assert!(!never.first_qp_active_set());
     }
 
     #[test]
@@ -231,6 +267,14 @@ mod tests {
         assert_eq!(bad(|s| s.dt = f64::NAN), "dt");
         assert_eq!(bad(|s| s.disturbance_bound = 1e3), "disturbance_bound");
         assert_eq!(bad(|s| s.s[2] = 1e-3), "s[2]");
+        assert_eq!(
+            bad(|s| s.qp_first_active_set_min_horizon = 0),
+            "qp_first_active_set_min_horizon"
+        );
+        assert_eq!(
+            bad(|s| s.qp_first_active_set_min_horizon = FIRST_QP_ACTIVE_SET_NEVER + 1),
+            "qp_first_active_set_min_horizon"
+        );
         let rate_on_clarabel = NmpcSettings {
             s: [1e-3; 6],
             qp_solver: QpSolverKind::Clarabel,

@@ -436,14 +436,15 @@ impl Model for Controller {
             ),
         );
         v.push(
-            Variable::boolean("nmpc.qpFirstActiveSet", |m: &mut Self| {
-                &mut m.data.params.qp_first_active_set
+            Variable::integer("nmpc.qpFirstActiveSetMinHorizon", |m: &mut Self| {
+                &mut m.data.params.qp_first_active_set_min_horizon
             })
             .parameter()
             .describe(
-                "try the active-set Newton on the first QP of each NMPC solve too, from the thrusts \
-                 the warm start holds at a bound (verified, else the interior point); worth it at \
-                 long horizons (N = 20-100), not at N = 5 on quantized feedback",
+                "from this horizon N up, try the active-set Newton on the first QP of each NMPC \
+                 solve too, from the thrusts the warm start holds at a bound (verified, else the \
+                 interior point), in [1, 201]: 1 at every N, 201 at none; it pays where the \
+                 terminal slack is rarely active (Case I: from N = 8)",
             ),
         );
         v
@@ -664,7 +665,7 @@ mod tests {
             "link.messagesLost",
             "link.bitsSent",
             "nmpc.qpActiveSet",
-            "nmpc.qpFirstActiveSet",
+            "nmpc.qpFirstActiveSetMinHorizon",
         ] {
             expected.push(n.into());
         }

@@ -23,8 +23,9 @@ pub(crate) struct Params {
     pub(crate) link: LinkParams,
     /// `nmpc.qp_active_set`: the active-set Newton for the QPs after the first.
     pub(crate) qp_active_set: bool,
-    /// `nmpc.qp_first_active_set`: the Newton tried on the first QP too.
-    pub(crate) qp_first_active_set: bool,
+    /// `nmpc.qp_first_active_set_min_horizon`: from this horizon up, the Newton
+    /// is tried on the first QP too.
+    pub(crate) qp_first_active_set_min_horizon: i32,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -124,7 +125,7 @@ impl Default for Params {
             quant_frame: 0,
             link: LinkParams::default(),
             qp_active_set: s.nmpc.qp_active_set,
-            qp_first_active_set: s.nmpc.qp_first_active_set,
+            qp_first_active_set_min_horizon: s.nmpc.qp_first_active_set_min_horizon as i32,
         }
     }
 }
@@ -152,6 +153,10 @@ pub(crate) fn fmu_name(field: &str) -> String {
         ("feedback.quantizer.xmin", "parameter `quant.xmin`"),
         ("feedback.quantizer.delta", "parameter `quant.delta`"),
         ("link.latency", "parameter `link.latency`"),
+        (
+            "nmpc.qp_first_active_set_min_horizon",
+            "parameter `nmpc.qpFirstActiveSetMinHorizon`",
+        ),
         ("link.bandwidth", "parameter `link.bandwidth`"),
         ("dock.u", "input `hov.u`"),
         ("dock.v", "input `hov.v`"),
@@ -192,6 +197,16 @@ impl Params {
         if self.n < 1 {
             return Err(format!("parameter `N` must be >= 1, got {}", self.n));
         }
+        // Negative values would wrap in the conversion; the range check itself
+        // is the settings' (named through `fmu_name`).
+        let first_qp_min_horizon = usize::try_from(self.qp_first_active_set_min_horizon)
+            .map_err(|_| {
+                format!(
+                    "parameter `nmpc.qpFirstActiveSetMinHorizon` must be an integer in [1, {}], got {}",
+                    controller::nmpc::FIRST_QP_ACTIVE_SET_NEVER,
+                    self.qp_first_active_set_min_horizon
+                )
+            })?;
         let mut s = ControllerSettings::default();
         s.nmpc.dt = self.ts;
         s.nmpc.horizon = self.n as usize;
@@ -202,7 +217,7 @@ impl Params {
         s.feedback.quantizer.delta = self.quant_delta;
         s.feedback.quantize = self.quantize;
         s.nmpc.qp_active_set = self.qp_active_set;
-        s.nmpc.qp_first_active_set = self.qp_first_active_set;
+        s.nmpc.qp_first_active_set_min_horizon = first_qp_min_horizon;
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))
@@ -217,7 +232,7 @@ mod tests {
 
     #[test]
     fn invalid_parameters_name_the_fmu_parameter() {
-        let cases: [(Breaker, &str); 8] = [
+        let cases: [(Breaker, &str); 10] = [
             (|p| p.sigma = 0.0, "`sigma`"),
             (|p| p.n = 0, "`N`"),
             (|p| p.ts = -0.01, "`Ts`"),
@@ -226,6 +241,14 @@ mod tests {
             (|p| p.quant_delta = 1.5, "`quant.delta`"),
             (|p| p.controller = 3, "`controller`"),
             (|p| p.quant_frame = -1, "`quant.frame`"),
+            (
+                |p| p.qp_first_active_set_min_horizon = -1,
+                "`nmpc.qpFirstActiveSetMinHorizon`",
+            ),
+            (
+                |p| p.qp_first_active_set_min_horizon = 202,
+                "`nmpc.qpFirstActiveSetMinHorizon`",
+            ),
         ];
         for (break_it, name) in cases {
             let mut p = Params::default();

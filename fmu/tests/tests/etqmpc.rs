@@ -497,22 +497,20 @@ fn the_link_in_the_fmu_equals_the_scenario_runners() {
     );
 }
 
-/// A Boolean NMPC parameter reaches the NMPC: set to `value` (the other of its
+/// An NMPC parameter reaches the NMPC: set by `configure` (to the other of its
 /// default), the FMU's Case I closed loop equals Scenario::run with the setting
 /// `set` makes, bit for bit, and differs from the default's (the quantized run
 /// parts from it at a trigger decision).
-fn boolean_parameter_equals_the_scenario_runners(
+fn parameter_equals_the_scenario_runners(
     name: &str,
-    value: bool,
-    set: impl Fn(&mut controller::nmpc::NmpcSettings, bool),
+    configure: impl Fn(&Instance),
+    set: impl Fn(&mut controller::nmpc::NmpcSettings),
 ) {
     let mut s = Scenario::case(1).unwrap();
     let default = s.run(ControllerKind::Etqmpc, false).unwrap();
-    set(&mut s.controller.nmpc, value);
+    set(&mut s.controller.nmpc);
     let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
-    let (c, st) = try_controller(name, &s, &s.uuv0, |c: &Instance| {
-        assert_eq!(c.set_bool(&[name], &[value]), Status::Ok);
-    });
+    let (c, st) = try_controller(name, &s, &s.uuv0, configure);
     assert_eq!(st, Status::Ok, "{:?}", c.take_log());
     let du = largest_thrust_difference(&c, 1, &reference);
     assert!(du <= 1e-12, "{name}: thrust differs by {du:e}");
@@ -525,24 +523,26 @@ fn boolean_parameter_equals_the_scenario_runners(
 fn the_active_set_parameter_equals_the_scenario_runners() {
     // On by default; switched off here.
     assert!(Scenario::case(1).unwrap().controller.nmpc.qp_active_set);
-    boolean_parameter_equals_the_scenario_runners("nmpc.qpActiveSet", false, |n, v| {
-        n.qp_active_set = v
-    });
+    let name = "nmpc.qpActiveSet";
+    parameter_equals_the_scenario_runners(
+        name,
+        |c| assert_eq!(c.set_bool(&[name], &[false]), Status::Ok),
+        |n| n.qp_active_set = false,
+    );
 }
 
 #[test]
 fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
-    // Off by default; switched on here.
-    assert!(
-        !Scenario::case(1)
-            .unwrap()
-            .controller
-            .nmpc
-            .qp_first_active_set
+    // Off at Case I's N = 5 by default (from N = 8); switched on for every N here.
+    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
+    assert_eq!(nmpc.horizon, 5);
+    assert!(!nmpc.first_qp_active_set());
+    let name = "nmpc.qpFirstActiveSetMinHorizon";
+    parameter_equals_the_scenario_runners(
+        name,
+        |c| assert_eq!(c.set_int(&[name], &[1]), Status::Ok),
+        |n| n.qp_first_active_set_min_horizon = 1,
     );
-    boolean_parameter_equals_the_scenario_runners("nmpc.qpFirstActiveSet", true, |n, v| {
-        n.qp_first_active_set = v
-    });
 }
 
 #[test]

@@ -19,8 +19,9 @@
 //!   against the optimality conditions, the interior point where it is not.
 //!   The first QP of every solve starts cold, so a solve depends on nothing
 //!   but its data (FMU state snapshots stay bit-identical); with
-//!   `qp_first_active_set` it first tries the Newton on the thrusts its own
-//!   data (the warm start) holds at a bound, which keeps that true.
+//!   `qp_first_active_set_min_horizon` at or below the horizon it first tries
+//!   the Newton on the thrusts its own data (the warm start) holds at a bound,
+//!   which keeps that true.
 //! - The factorisation's products with `A_k` and `B_k` skip their exact zeros
 //!   (heave decoupled, nothing depends on the position: 38 of 64 and 20 of 48)
 //!   and give bit for bit the dense products' numbers (`sparse`).

@@ -30,7 +30,8 @@ pub struct RiccatiQp {
     /// Whether QPs after the first try the active-set Newton, and the active
     /// set of the last solve (`set.ready`: it is that solution's).
     active_set: bool,
-    /// Whether the first QP of a solve tries the Newton too (`qp_first_active_set`).
+    /// Whether the first QP of a solve tries the Newton too
+    /// ([`NmpcSettings::first_qp_active_set`]).
     first_active_set: bool,
     set: ActiveSet,
     /// QPs solved by the active-set Newton since construction.
@@ -41,7 +42,7 @@ impl RiccatiQp {
     pub fn new(settings: &NmpcSettings) -> Self {
         let mut qp = Self::with_tolerance(settings.horizon, settings.qp_tol, settings.qp_max_iter);
         qp.active_set = settings.qp_active_set;
-        qp.first_active_set = settings.qp_first_active_set;
+        qp.first_active_set = settings.first_qp_active_set();
         qp
     }
 
@@ -68,7 +69,7 @@ impl RiccatiQp {
     /// Solve `data`; on success the solution is in `sol`. Any other status
     /// leaves `sol` unspecified (the caller falls back to Clarabel).
     ///
-    /// With `qp_first_active_set` the active-set Newton is tried first, on the
+    /// With [`NmpcSettings::first_qp_active_set`] the active-set Newton is tried first, on the
     /// thrusts the linearisation point holds at a bound and the cone inactive
     /// (nothing from an earlier solve: the guess comes from the data alone, so
     /// FMU state snapshots stay exact); where it does not verify, the interior
