@@ -509,16 +509,16 @@ def crosstool_section(rep: Report) -> None:
           "numbers from the last full <code>make test</code>, see README):")
     rep.body.append(table(["check", "result"], [
         ["<code>etqmpc.fmu</code> + <code>uuv_plant.fmu</code> in fmpy, Gauss-Seidel, Case I",
-         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (757 solves)"],
+         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (741 solves)"],
         ["the same FMUs in libcosim (Jacobi order)",
-         "docks (1661 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
+         "docks (1662 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
         ["<code>fmpy validate</code> on both FMUs", "No problems found"],
         ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> vs <code>uuv_plant.fmu</code> + "
-         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.43 cm; docked, capture 13.25 s"],
+         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.45 cm; docked, capture 13.57 s"],
         ["MuJoCo <code>matched</code> vs Rust RK4, open loop, re-synchronised every 1 s",
-         "0.24 cm / 0.55 deg at timestep 0.01 s, 0.05 cm / 0.12 deg at 0.002 s"],
+         "0.44 cm / 0.81 deg at timestep 0.01 s, 0.08 cm / 0.15 deg at 0.002 s"],
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
-         "both dock: Case I captured at 14.79 s (0.54 cm), Case II at 13.49 s (0.63 cm); roll at most "
+         "both dock: Case I captured at 15.30 s (0.60 cm), Case II at 13.43 s (0.52 cm); roll at most "
          "3.3 deg, pitch 7.6 deg (passive: BG 20 cm and tail fins)"],
     ], "text"))
     d = rep.results / "mujoco_case2"

@@ -335,7 +335,8 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     // primal point only to about the square root of its gap tolerance where
     // complementarity is weak, and Clarabel's share of it is the larger one
     // (`riccati_matches_the_exact_solution_of_box_qps` measures both against
-    // the exact solution: Clarabel p99 2e-5 from it on mild QPs, ours 7e-7).
+    // the exact solution: Clarabel p99 2e-5 from it on mild QPs, ours 3e-12
+    // with the crossover to the active-set Newton, 7e-7 without).
     assert!(percentile(&mut ex, 0.5) < 1e-6 && percentile(&mut eb, 0.5) < 1e-6);
     assert!(percentile(&mut ex, 0.99) < 1e-4 && percentile(&mut eb, 0.99) < 1e-4);
     assert!(percentile(&mut eu, 0.5) < 1e-5);
@@ -979,8 +980,10 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
         }
     }
     // Random bounds (strict complementarity almost surely): states and thrust
-    // through B within 1e-6 of the exact solution in 90 % of the QPs (measured:
-    // 95.6 %; p99 7e-7 mild, 3e-7 degenerate B, 1e-4 saturated, where ~150
+    // through B within 1e-6 of the exact solution in 97 % of the QPs (measured:
+    // 99.0 %, the interior point's crossover to the active-set Newton ending
+    // most of them on the exact solution; 95.6 % without it, which this
+    // catches; p99 3e-12 mild, 4e-12 degenerate B, 2e-5 saturated, where ~150
     // bounds are active and some nearly weakly, and where Clarabel's p90 and
     // p99 are as far), every one within 1e-3 (measured 2e-4).
     // A wrong sign, a dropped bound or a wrong gradient moves the solution by
@@ -1002,7 +1005,7 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
         strict.len()
     );
     assert!(
-        close * 10 >= strict.len() * 9,
+        close * 100 >= strict.len() * 97,
         "{close} of {}",
         strict.len()
     );
@@ -1013,9 +1016,9 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
     assert!(pct(&strict, false, 2, 0.5) < 1e-6);
     for (i, v) in &diffs {
         // At least as close to the exact solution as Clarabel (p90 of the
-        // state error, within a factor of 1.5 or 1e-6; measured: ours 3e-8 vs
-        // 8e-7 mild, 1.6e-6 vs 1.8e-6 saturated, 1e-9 vs 6e-8 degenerate B,
-        // 1e-5 vs 9e-5 weakly active).
+        // state error, within a factor of 1.5 or 1e-6; measured: ours 2e-12 vs
+        // 8e-7 mild, 2e-10 vs 1.8e-6 saturated, 2e-12 vs 6e-8 degenerate B,
+        // 2e-12 vs 9e-5 weakly active).
         let (ours, theirs) = (pct(v, false, 0, 0.9), pct(v, true, 0, 0.9));
         assert!(
             ours <= (1.5 * theirs).max(1e-6),
@@ -1025,7 +1028,9 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
     }
     // Weakly active bounds (zero multipliers): no strict complementarity, so an
     // interior point's primal point converges like the square root of the gap
-    // only; at this tolerance 1e-5 (measured median 4e-6; Clarabel 7e-5).
+    // only (measured median 4e-6 without the crossover; Clarabel 7e-5); the
+    // crossover's Newton, given the set, solves the face exactly (measured
+    // median 4e-13), so 1e-9 catches a crossover that stopped answering.
     let weak = &diffs[&3];
-    assert!(pct(weak, false, 0, 0.5) < 1e-5 && pct(weak, false, 1, 0.5) < 1e-5);
+    assert!(pct(weak, false, 0, 0.5) < 1e-9 && pct(weak, false, 1, 0.5) < 1e-9);
 }

@@ -62,8 +62,10 @@ def coarse(rust_case1):
 def test_matched_follows_the_rust_model_at_dt_0_01(coarse):
     pos, psi = coarse
     print(f"matched (timestep 0.01 s) vs Rust RK4: max position difference {100 * pos:.2f} cm, heading {psi:.3f} deg")
-    # The bounds (observed 0.24 cm, 0.55 deg). A 10 % error in one added mass or
-    # damping coefficient moves 1 s of this saturated sequence by centimetres and degrees.
+    # The bounds (observed 0.44 cm, 0.81 deg on the current Case I thrust; 0.24 cm,
+    # 0.55 deg on the thrust before the QP crossover moved the run). A 10 % error in one
+    # added mass or damping coefficient moves 1 s of this saturated sequence by centimetres
+    # and degrees.
     assert pos < 0.15 and psi < 3.0
 
 

@@ -53,8 +53,11 @@ pub struct SolveInfo {
     pub box_slack: f64,
     /// QPs of this solve that the Riccati solver handed to Clarabel.
     pub qp_fallbacks: u32,
-    /// QPs of this solve that the active-set Newton solved (`qp_active_set`).
+    /// QPs of this solve that the active-set Newton solved (`qp_active_set`),
+    /// its crossover from the interior point included.
     pub qp_active_set: u32,
+    /// Of `qp_active_set`, the QPs the crossover solved.
+    pub qp_crossover: u32,
 }
 
 /// The QP solver(s) behind the SQP.
@@ -184,13 +187,14 @@ impl Nmpc {
             QpBackend::Riccati { riccati, fallback } => {
                 // After the first QP of a solve the next differs by one step: its
                 // interior point starts from the last one's multipliers.
-                let before = riccati.active_set_solves();
+                let before = (riccati.active_set_solves(), riccati.crossover_solves());
                 let outcome = if info.iterations > 0 {
                     riccati.solve_warm(&self.data, &mut self.step)
                 } else {
                     riccati.solve(&self.data, &mut self.step)
                 };
-                info.qp_active_set += (riccati.active_set_solves() - before) as u32;
+                info.qp_active_set += (riccati.active_set_solves() - before.0) as u32;
+                info.qp_crossover += (riccati.crossover_solves() - before.1) as u32;
                 if outcome.solved() && self.step.is_finite() {
                     return outcome;
                 }

@@ -57,6 +57,12 @@ impl Point {
 impl Point {
     /// `self = a + b` (all but `x[0]`, which both share).
     pub fn assign_sum(&mut self, a: &Point, b: &Point) {
+        self.assign(a);
+        self.add_assign(b, 1.0);
+    }
+
+    /// `self = a`, in place (a derived `clone_from` would allocate).
+    pub fn assign(&mut self, a: &Point) {
         self.x.copy_from_slice(&a.x);
         self.u.copy_from_slice(&a.u);
         self.sv.copy_from_slice(&a.sv);
@@ -70,7 +76,6 @@ impl Point {
         self.zt0 = a.zt0;
         self.sc = a.sc;
         self.zc = a.zc;
-        self.add_assign(b, 1.0);
     }
 
     /// `self += t b` (all but `x[0]`).

@@ -22,6 +22,11 @@
 //!   `qp_first_active_set_min_horizon` at or below the horizon it first tries
 //!   the Newton on the thrusts its own data (the warm start) holds at a bound,
 //!   which keeps that true.
+//! - With `qp_active_set`, an interior point whose residuals and relative gap
+//!   fall below `CROSSOVER_TOL` (1e-4) hands over once to the Newton, on the set its
+//!   iterate suggests and starting from that iterate (the crossover); the
+//!   Newton's answer, verified, is the exact solution on that face, and where
+//!   it does not verify the interior point goes on from where it was.
 //! - The factorisation's products with `A_k` and `B_k` skip their exact zeros
 //!   (heave decoupled, nothing depends on the position: 38 of 64 and 20 of 48)
 //!   and give bit for bit the dense products' numbers (`sparse`).

@@ -3,7 +3,7 @@
 //! with an iteration cap and checks for non-finite numbers and stalls.
 
 use super::active_set::ActiveSet;
-use super::cache::RiccatiCache;
+use super::cache::{Point, RiccatiCache};
 use super::engine::Rhs;
 use super::sparse;
 use crate::nmpc::qp::{QpData, QpOutcome, QpSolution, QpStatus};
@@ -20,6 +20,19 @@ const MIN_STEP: f64 = 1e-10;
 /// differences under ~10 % are noise); 0.1 sits inside the flat range.
 const WARM_MU: f64 = 0.1;
 
+/// With the active-set Newton on, an interior point whose residuals and
+/// relative gap are below this hands over to the Newton once, on the set its
+/// iterate suggests (the crossover); where that does not verify, it goes on
+/// from the iterate it had. Measured on the Case I closed loop (x86-64-v3,
+/// three alternating rounds, the Newton started from the iterate): ETQMPC
+/// 0.0045-0.0048 CPU s per simulated s against 0.0055-0.0062 without, periodic
+/// MPC 0.0073-0.0089 against 0.0100-0.0112; over the ETQMPC run at 1e-2, 1e-3,
+/// 1e-4, 1e-5, 1e-6: 246, 482, 550, 581, 593 crossovers verified, 182, 122,
+/// 39, 11, 5 did not, and the interior point's iterations fell from 8297 to
+/// 9942, 7487, 6564, 6482, 6935 (plus 1.6-1.7 thousand Newton
+/// factorisations, each about half an interior-point iteration's work).
+const CROSSOVER_TOL: f64 = 1e-4;
+
 /// The structured QP solver; `solve` allocates nothing.
 pub struct RiccatiQp {
     cache: RiccatiCache,
@@ -34,8 +47,12 @@ pub struct RiccatiQp {
     /// ([`NmpcSettings::first_qp_active_set`]).
     first_active_set: bool,
     set: ActiveSet,
-    /// QPs solved by the active-set Newton since construction.
+    /// The interior point's iterate, kept while a crossover is tried.
+    saved: Point,
+    /// QPs solved by the active-set Newton since construction, and of those
+    /// the ones its crossover from the interior point solved.
     active_set_solves: u64,
+    crossover_solves: u64,
 }
 
 impl RiccatiQp {
@@ -57,13 +74,20 @@ impl RiccatiQp {
             active_set: false,
             first_active_set: false,
             set: ActiveSet::new(n),
+            saved: Point::new(n),
             active_set_solves: 0,
+            crossover_solves: 0,
         }
     }
 
     /// QPs solved by the active-set Newton since construction.
     pub fn active_set_solves(&self) -> u64 {
         self.active_set_solves
+    }
+
+    /// Of [`RiccatiQp::active_set_solves`], those the crossover solved.
+    pub fn crossover_solves(&self) -> u64 {
+        self.crossover_solves
     }
 
     /// Solve `data`; on success the solution is in `sol`. Any other status
@@ -82,21 +106,29 @@ impl RiccatiQp {
         if self.first_active_set {
             self.reset_point(data, false);
             self.cache.guess_held_thrusts(&mut self.set, self.tol);
-            if let Some(outcome) = self.solve_on_set(data, sol) {
+            if let Some(outcome) = self.solve_on_set(data, sol, false) {
                 return outcome;
             }
         }
         self.interior_point(data, sol, false)
     }
 
-    /// The active-set Newton on `set` from the point `reset_point` left; the
-    /// solution into `sol` where it verifies, else `None` (`set` then
-    /// unspecified). Either way the point is no interior-point solution, so no
-    /// later QP warm-starts from it (which would make a solve depend on an
-    /// earlier one's multipliers).
-    fn solve_on_set(&mut self, data: &QpData, sol: &mut QpSolution) -> Option<QpOutcome> {
+    /// The active-set Newton on `set`, from the point `reset_point` left or
+    /// (`from_point`) from the crossover's iterate in `cache.pt`; the solution
+    /// into `sol` where it verifies, else `None` (`set` then unspecified).
+    /// Either way the point is no interior-point solution, so no later QP
+    /// warm-starts from it (which would make a solve depend on an earlier
+    /// one's multipliers).
+    fn solve_on_set(
+        &mut self,
+        data: &QpData,
+        sol: &mut QpSolution,
+        from_point: bool,
+    ) -> Option<QpOutcome> {
         self.warm_ready = false;
-        let factorisations = self.cache.solve_active_set(data, &mut self.set)?;
+        let factorisations = self
+            .cache
+            .solve_active_set(data, &mut self.set, from_point)?;
         self.set.ready = true;
         self.active_set_solves += 1;
         self.write(data, sol);
@@ -104,6 +136,23 @@ impl RiccatiQp {
             status: QpStatus::Solved,
             iterations: factorisations,
         })
+    }
+
+    /// The active-set Newton on the set the unfinished interior point in
+    /// `cache.pt` suggests; the solution where it verifies, else `None` with
+    /// the iterate (and its residuals) as they were.
+    fn crossover(&mut self, data: &QpData, sol: &mut QpSolution) -> Option<QpOutcome> {
+        if !self.cache.guess_active_set_midway(data, &mut self.set) {
+            return None;
+        }
+        self.saved.assign(&self.cache.pt);
+        if let Some(outcome) = self.solve_on_set(data, sol, true) {
+            self.crossover_solves += 1;
+            return Some(outcome);
+        }
+        self.cache.pt.assign(&self.saved);
+        self.cache.residuals(data);
+        None
     }
 
     /// As [`RiccatiQp::solve`], for a QP that differs from the last one solved
@@ -131,7 +180,7 @@ impl RiccatiQp {
             let guessed = self.set.ready || self.cache.guess_active_set(&mut self.set);
             if guessed {
                 self.reset_point(data, true);
-                if let Some(outcome) = self.solve_on_set(data, sol) {
+                if let Some(outcome) = self.solve_on_set(data, sol, false) {
                     return outcome;
                 }
             }
@@ -215,6 +264,7 @@ impl RiccatiQp {
         // boundary) such a point is returned as almost solved.
         let mut acceptable = false;
         let loose = 1e3 * self.tol;
+        let mut crossed = false;
         let fail = |this: &Self, sol: &mut QpSolution, acceptable: bool, it: u32| {
             if acceptable {
                 this.write(data, sol);
@@ -248,6 +298,14 @@ impl RiccatiQp {
                 };
             }
             acceptable = pres.max(dres).max(gap_rel) <= loose;
+            if self.active_set && !crossed && pres.max(dres).max(gap_rel) <= CROSSOVER_TOL {
+                crossed = true;
+                if let Some(mut outcome) = self.crossover(data, sol) {
+                    outcome.iterations += it;
+                    return outcome;
+                }
+            }
+            let c = &mut self.cache;
             if !c.scale() {
                 return fail(self, sol, acceptable, it);
             }
