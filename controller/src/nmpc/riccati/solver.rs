@@ -23,14 +23,16 @@ const WARM_MU: f64 = 0.1;
 /// With the active-set Newton on, an interior point whose residuals and
 /// relative gap are below this hands over to the Newton once, on the set its
 /// iterate suggests (the crossover); where that does not verify, it goes on
-/// from the iterate it had. Measured on the Case I closed loop (x86-64-v3,
-/// three alternating rounds, the Newton started from the iterate): ETQMPC
-/// 0.0045-0.0048 CPU s per simulated s against 0.0055-0.0062 without, periodic
-/// MPC 0.0073-0.0089 against 0.0100-0.0112; over the ETQMPC run at 1e-2, 1e-3,
-/// 1e-4, 1e-5, 1e-6: 246, 482, 550, 581, 593 crossovers verified, 182, 122,
-/// 39, 11, 5 did not, and the interior point's iterations fell from 8297 to
-/// 9942, 7487, 6564, 6482, 6935 (plus 1.6-1.7 thousand Newton
-/// factorisations, each about half an interior-point iteration's work).
+/// from the iterate it had. Chosen on the Case I ETQMPC run (counted with
+/// temporary code): at 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 246, 482, 550, 581, 593
+/// crossovers verify and 182, 122, 39, 11, 5 do not; the interior point's
+/// iterations over the run are 9942, 7487, 6564, 6482, 6935 against 8297
+/// without it, plus 1.5-1.7 thousand Newton factorisations (about half an
+/// interior-point iteration's work each, estimated). Closed loop, three
+/// alternating rounds (x86-64-v3): ETQMPC 0.0045-0.0048 CPU s per simulated s
+/// at 1e-4 against 0.0055-0.0062 without, 0.0044-0.0061 at 1e-5 and 1e-6, which
+/// lie within the rounds' spread of it; periodic MPC 0.0073-0.0089 against
+/// 0.0100-0.0112.
 const CROSSOVER_TOL: f64 = 1e-4;
 
 /// The structured QP solver; `solve` allocates nothing.
