@@ -8,7 +8,7 @@
 use controller::model::{State, Uuv};
 use controller::nmpc::qp::{ClarabelQp, QpData, QpSolution, QpStatus, Velocity, VEL};
 use controller::nmpc::riccati::RiccatiQp;
-use controller::nmpc::NmpcSettings;
+use controller::nmpc::{NmpcSettings, FIRST_QP_ACTIVE_SET_NEVER};
 use controller::{Thrust, Wrench};
 use std::collections::BTreeMap;
 
@@ -1033,4 +1033,67 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
     // median 4e-13), so 1e-9 catches a crossover that stopped answering.
     let weak = &diffs[&3];
     assert!(pct(weak, false, 0, 0.5) < 1e-9 && pct(weak, false, 1, 0.5) < 1e-9);
+}
+
+/// The interior point's crossover to the active-set Newton: where it verifies,
+/// its answer is the interior point's solution to the interior point's own
+/// accuracy (the Newton's is exact on the face, so that is the interior
+/// point's distance from it); where it does not, the interior point goes on
+/// from the iterate it had, so its answer and iteration count are bit for bit
+/// those of the interior point alone (a restore that missed a field, or
+/// residuals left stale, would change them).
+#[test]
+fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x5eed_c0ff_ee00_0001);
+    let (mut verified, mut failed) = (0, 0);
+    let mut close = Vec::new();
+    for case in 0..1500 {
+        let n = 1 + rng.below(30);
+        let kind = KINDS[case % KINDS.len()];
+        let st = NmpcSettings {
+            qp_first_active_set_min_horizon: FIRST_QP_ACTIVE_SET_NEVER,
+            ..settings(n)
+        };
+        let d = random_qp(&mut rng, &st, &model, kind);
+        let mut plain = RiccatiQp::with_tolerance(n, st.qp_tol, st.qp_max_iter);
+        let mut crossing = RiccatiQp::new(&st);
+        let (mut sp, mut sc) = (QpSolution::new(n), QpSolution::new(n));
+        let op = plain.solve(&d, &mut sp);
+        let oc = crossing.solve(&d, &mut sc);
+        if crossing.crossover_solves() == 1 {
+            verified += 1;
+            assert!(op.solved(), "case {case}: {op:?}");
+            let (jc, jp) = (d.objective(&sc), d.objective(&sp));
+            assert!(
+                jc - jp <= gap_bound(op.status) * jp.abs().max(1.0),
+                "case {case}: objective {jc} vs the interior point's {jp}"
+            );
+            assert!(viol(&d, &sc) < 1e-9, "case {case}: violation");
+            let e = differences(&d, &sc, &sp);
+            close.push(e[0].max(e[1]));
+        } else {
+            failed += usize::from(crossing.crossover_tries() == 1);
+            assert_eq!(oc, op, "case {case}");
+            assert_eq!(sc, sp, "case {case}");
+        }
+    }
+    let (median, p99) = (percentile(&mut close, 0.5), percentile(&mut close, 0.99));
+    eprintln!(
+        "crossover verified in {verified}, tried and not verified in {failed} of 1500; \
+         difference from the interior point: median {median:.1e}, p99 {p99:.1e}"
+    );
+    // Both branches are exercised (measured: 722 verified, 12 not; dropping
+    // the restore or the residuals' recompute fails the second at case 50).
+    assert!(verified >= 500, "{verified} verified");
+    assert!(failed >= 5, "{failed} failed");
+    // The two answers are one optimum reached two ways: measured median 7e-7,
+    // p99 2e-5, max 1.2e-4 (a DegenerateB QP whose objectives agree to 2e-9:
+    // the point is determined only that well there, as against Clarabel in
+    // the 10,000-QP test, so the per-QP checks are the objective and the
+    // violation, and the spread is checked on median and p99).
+    assert!(
+        median < 1e-5 && p99 < 1e-4,
+        "median {median:.1e} p99 {p99:.1e}"
+    );
 }

@@ -51,10 +51,12 @@ pub struct RiccatiQp {
     set: ActiveSet,
     /// The interior point's iterate, kept while a crossover is tried.
     saved: Point,
-    /// QPs solved by the active-set Newton since construction, and of those
-    /// the ones its crossover from the interior point solved.
+    /// QPs solved by the active-set Newton since construction, of those the
+    /// ones its crossover from the interior point solved, and the crossovers
+    /// tried.
     active_set_solves: u64,
     crossover_solves: u64,
+    crossover_tries: u64,
 }
 
 impl RiccatiQp {
@@ -79,6 +81,7 @@ impl RiccatiQp {
             saved: Point::new(n),
             active_set_solves: 0,
             crossover_solves: 0,
+            crossover_tries: 0,
         }
     }
 
@@ -90,6 +93,11 @@ impl RiccatiQp {
     /// Of [`RiccatiQp::active_set_solves`], those the crossover solved.
     pub fn crossover_solves(&self) -> u64 {
         self.crossover_solves
+    }
+
+    /// Crossovers tried since construction (verified or not).
+    pub fn crossover_tries(&self) -> u64 {
+        self.crossover_tries
     }
 
     /// Solve `data`; on success the solution is in `sol`. Any other status
@@ -147,6 +155,7 @@ impl RiccatiQp {
         if !self.cache.guess_active_set_midway(data, &mut self.set) {
             return None;
         }
+        self.crossover_tries += 1;
         self.saved.assign(&self.cache.pt);
         if let Some(outcome) = self.solve_on_set(data, sol, true) {
             self.crossover_solves += 1;
