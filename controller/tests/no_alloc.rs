@@ -4,9 +4,7 @@
 //! controller in the Case I closed loop.
 
 use controller::docking::{ControllerKind, DockingController};
-use controller::nmpc::{
-    Nmpc, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER,
-};
+use controller::nmpc::{first_qp_active_set_everywhere, Nmpc, NmpcSettings, QpSolverKind};
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::Scenario;
 use controller::{State, Thrust, Uuv};
@@ -68,11 +66,7 @@ fn riccati_sqp_solve_allocates_nothing() {
             rti,
             qp_solver: QpSolverKind::Riccati,
             qp_active_set,
-            qp_first_active_set_min_horizon: if qp_first_active_set {
-                FIRST_QP_ACTIVE_SET_ALWAYS
-            } else {
-                FIRST_QP_ACTIVE_SET_NEVER
-            },
+            qp_first_active_set_min_horizon: first_qp_active_set_everywhere(qp_first_active_set),
             ..Default::default()
         };
         let mut by_active_set = 0;

@@ -3,7 +3,7 @@
 
 use controller::docking::ControllerKind;
 use controller::nmpc::{
-    Nmpc, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER,
+    first_qp_active_set_everywhere, Nmpc, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS,
 };
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::{Run, Scenario};
@@ -144,11 +144,7 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
         let s = NmpcSettings {
             horizon: 20,
             max_iter: 100,
-            qp_first_active_set_min_horizon: if first {
-                FIRST_QP_ACTIVE_SET_ALWAYS
-            } else {
-                FIRST_QP_ACTIVE_SET_NEVER
-            },
+            qp_first_active_set_min_horizon: first_qp_active_set_everywhere(first),
             ..Default::default()
         };
         Nmpc::new(s, uuv.clone()).unwrap()

@@ -223,13 +223,8 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     if let Some(on) = args.opt::<bool>("qp-active-set")? {
         overrides.push(("qp_active_set", json!(on)));
     }
-    // On or off at every horizon, whatever the default's threshold says.
     if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
-        let from = if on {
-            controller::nmpc::FIRST_QP_ACTIVE_SET_ALWAYS
-        } else {
-            controller::nmpc::FIRST_QP_ACTIVE_SET_NEVER
-        };
+        let from = controller::nmpc::first_qp_active_set_everywhere(on);
         overrides.push(("qp_first_active_set_min_horizon", json!(from)));
     }
     if let Some(n) = args.opt::<usize>("horizon")? {

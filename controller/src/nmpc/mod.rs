@@ -7,6 +7,7 @@ mod settings;
 mod sqp;
 
 pub use settings::{
-    NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER, MAX_HORIZON,
+    first_qp_active_set_everywhere, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS,
+    FIRST_QP_ACTIVE_SET_NEVER, MAX_HORIZON,
 };
 pub use sqp::{Nmpc, PlanBuffers, SolveFailure, SolveInfo};

@@ -140,6 +140,16 @@ pub const FIRST_QP_ACTIVE_SET_ALWAYS: usize = 1;
 /// `qp_first_active_set_min_horizon` that never tries it.
 pub const FIRST_QP_ACTIVE_SET_NEVER: usize = MAX_HORIZON + 1;
 
+/// `qp_first_active_set_min_horizon` that tries the first QP's Newton at every
+/// horizon (`on`) or at none, whatever the default's threshold says.
+pub fn first_qp_active_set_everywhere(on: bool) -> usize {
+    if on {
+        FIRST_QP_ACTIVE_SET_ALWAYS
+    } else {
+        FIRST_QP_ACTIVE_SET_NEVER
+    }
+}
+
 impl NmpcSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
         error::int_in_range("horizon", self.horizon, 1, MAX_HORIZON)?;
@@ -252,6 +262,16 @@ mod tests {
         };
         never.validate().unwrap();
         assert!(!never.first_qp_active_set());
+        assert_eq!(
+            first_qp_active_set_everywhere(false),
+            FIRST_QP_ACTIVE_SET_NEVER
+        );
+        let always = NmpcSettings {
+            horizon: 1,
+            qp_first_active_set_min_horizon: first_qp_active_set_everywhere(true),
+            ..Default::default()
+        };
+        assert!(always.first_qp_active_set());
     }
 
     #[test]

@@ -299,8 +299,9 @@ impl RiccatiQp {
             if !(pres.is_finite() && dres.is_finite() && gap.is_finite() && cost.is_finite()) {
                 return QpOutcome::failed(QpStatus::NumericalError);
             }
-            let gap_rel = gap / cost.abs().max(1.0);
-            if pres.max(dres).max(gap_rel) <= self.tol {
+            // The stopping test's measure: residuals and relative gap.
+            let worst = pres.max(dres).max(gap / cost.abs().max(1.0));
+            if worst <= self.tol {
                 self.warm_ready = true;
                 self.write(data, sol);
                 return QpOutcome {
@@ -308,8 +309,8 @@ impl RiccatiQp {
                     iterations: it,
                 };
             }
-            acceptable = pres.max(dres).max(gap_rel) <= loose;
-            if self.active_set && !crossed && pres.max(dres).max(gap_rel) <= CROSSOVER_TOL {
+            acceptable = worst <= loose;
+            if self.active_set && !crossed && worst <= CROSSOVER_TOL {
                 crossed = true;
                 if let Some(mut outcome) = self.crossover(data, sol) {
                     outcome.iterations += it;
