@@ -34,6 +34,7 @@ use controller::docking::{ControllerSnapshot, DockingController};
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
+use controller::nmpc::{FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER};
 use controller::{DockMotion, Error, State, Thrust, Uuv};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
@@ -440,12 +441,14 @@ impl Model for Controller {
                 &mut m.data.params.qp_first_active_set_min_horizon
             })
             .parameter()
-            .describe(
+            .describe(format!(
                 "from this horizon N up, try the active-set Newton on the first QP of each NMPC \
                  solve too, from the thrusts the warm start holds at a bound (verified, else the \
-                 interior point), in [1, 201]: 1 at every N, 201 at none; it pays where the \
-                 terminal slack is rarely active (Case I: from N = 8)",
-            ),
+                 interior point), in [{always}, {never}]: {always} at every N, {never} at none; \
+                 it pays where the terminal slack is rarely active (Case I: from N = 8)",
+                always = FIRST_QP_ACTIVE_SET_ALWAYS,
+                never = FIRST_QP_ACTIVE_SET_NEVER,
+            )),
         );
         v
     }

@@ -202,7 +202,8 @@ impl Params {
         let first_qp_min_horizon = usize::try_from(self.qp_first_active_set_min_horizon)
             .map_err(|_| {
                 format!(
-                    "parameter `nmpc.qpFirstActiveSetMinHorizon` must be an integer in [1, {}], got {}",
+                    "parameter `nmpc.qpFirstActiveSetMinHorizon` must be an integer in [{}, {}], got {}",
+                    controller::nmpc::FIRST_QP_ACTIVE_SET_ALWAYS,
                     controller::nmpc::FIRST_QP_ACTIVE_SET_NEVER,
                     self.qp_first_active_set_min_horizon
                 )
