@@ -148,6 +148,11 @@ pub struct ControllerStats {
     pub terminal_slack_active: u64,
     /// SQP iterations summed over solves.
     pub sqp_iterations: u64,
+    /// Solves started from the local law's rollout, where the plan had run
+    /// out and that rollout cost less than the held last thrust
+    /// ([`crate::nmpc::Nmpc::solve_from_law`]).
+    #[serde(default)]
+    pub law_warm_starts: u64,
     /// Wall time of all solves together, microseconds (always kept; never affects
     /// outputs).
     pub solve_time_total_us: f64,
@@ -377,6 +382,20 @@ impl DockingController {
             let started = Instant::now();
             let result = match self.solver_faults.take() {
                 Some(failure) => Err(failure),
+                // The plan has run out: the shifted plan holds its last
+                // thrust over the whole horizon. From the horizon the settings
+                // name up, start from the local law's rollout instead where
+                // that costs less (`nmpc.law_warm_start_min_horizon`).
+                None if shift >= self.nmpc.horizon()
+                    && self.nmpc.has_plan()
+                    && self.nmpc.settings().law_warm_start() =>
+                {
+                    let local = &self.local;
+                    self.nmpc
+                        .solve_from_law(x_q, &self.u_prev, shift, |x, x_d| {
+                            local.command(x, x_d).thrust
+                        })
+                }
                 None => self.nmpc.solve(x_q, &self.u_prev, shift),
             };
             let us = started.elapsed().as_secs_f64() * 1e6;
@@ -410,6 +429,7 @@ impl DockingController {
 
     fn record(&mut self, info: &SolveInfo) {
         self.trigger.plan_made();
+        self.stats.law_warm_starts += u64::from(info.law_guess);
         self.stats.sqp_iterations += info.iterations as u64;
         if info.terminal_slack > 1e-9 {
             self.stats.terminal_slack_active += 1;

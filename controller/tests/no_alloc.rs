@@ -4,7 +4,9 @@
 //! controller in the Case I closed loop.
 
 use controller::docking::{ControllerKind, DockingController};
-use controller::nmpc::{first_qp_active_set_everywhere, Nmpc, NmpcSettings, QpSolverKind};
+use controller::nmpc::{
+    first_qp_active_set_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
+};
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::Scenario;
 use controller::{State, Thrust, Uuv};
@@ -118,9 +120,21 @@ fn riccati_sqp_solve_allocates_nothing() {
 /// counted once with a temporary print), and the interior point's.
 #[test]
 fn closed_loop_ticks_allocate_nothing() {
-    let scenario = Scenario::case(1).unwrap();
-    let plant = scenario.controller.uuv().unwrap();
-    for kind in [ControllerKind::Etqmpc, ControllerKind::Mpc] {
+    let case_1 = Scenario::case(1).unwrap();
+    let plant = case_1.controller.uuv().unwrap();
+    // ETQMPC twice: as it is (N = 5: its solves after the plan ran out start
+    // from the held last thrust), and with the local law's warm start on at
+    // every horizon (`nmpc.law_warm_start_min_horizon`), which compares the
+    // law's rollout with the held thrust and starts from the cheaper.
+    for (kind, law_always) in [
+        (ControllerKind::Etqmpc, false),
+        (ControllerKind::Etqmpc, true),
+        (ControllerKind::Mpc, false),
+    ] {
+        let mut scenario = case_1.clone();
+        if law_always {
+            scenario.controller.nmpc.law_warm_start_min_horizon = MIN_HORIZON_ALWAYS;
+        }
         let x0 = State::from(scenario.uuv0);
         let mut ctrl =
             DockingController::new(kind, &scenario.controller, &x0, &scenario.dock).unwrap();
@@ -144,5 +158,14 @@ fn closed_loop_ticks_allocate_nothing() {
             "{kind:?}: {}",
             ctrl.stats().solves
         );
+        // The law's path is reached where it is on (measured: the law's
+        // rollout taken in 98 of 744 solves); periodic MPC solves every tick,
+        // so its plan never runs out.
+        let law = ctrl.stats().law_warm_starts;
+        if law_always {
+            assert!(law >= 50, "{law} warm starts from the law");
+        } else {
+            assert_eq!(law, 0, "{kind:?}");
+        }
     }
 }

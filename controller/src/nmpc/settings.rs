@@ -98,6 +98,22 @@ pub struct NmpcSettings {
     /// then -19..-24 % from N = 7 up; at N = 100 periodic MPC's p99 solve falls
     /// from 2.5-2.9 to 0.7-1.0 ms.
     pub qp_first_active_set_min_horizon: usize,
+    /// From this horizon up, a solve whose plan has run out (the trigger's
+    /// horizon expiry, or the first solve after the local law held the
+    /// vehicle: shift >= N, where the shifted plan holds its last thrust over
+    /// the whole horizon) starts from the local law's rollout along the
+    /// references where that has the lower NLP cost: the dual-mode warm start
+    /// (default 10; 1..=201: 1 at every horizon, 201 at none). It saves SQP
+    /// iterations (Case I at N = 100, exact feedback: p99 solve 0.9-1.3 ms
+    /// against 6.5-6.8, `etqmpc-bench closed-loop --horizon 100`), and tracks
+    /// as well as the held thrust from N = 8 up: over 16 perturbed Case I
+    /// starts its position MSE over the held thrust's has median 0.97-1.05 at
+    /// N = 8-100 with sigma 0.006 and 0.015. At N = 5 with sigma = 0.015, where
+    /// every solve is such a re-solve, it is 1.18 (worse in 11 of 16); both
+    /// guesses reach the same NLP cost there, and the plans they reach differ
+    /// where the cost hardly sees them (R = 1e-4), which each plan's N ticks
+    /// of open loop then show (README "Performance").
+    pub law_warm_start_min_horizon: usize,
 }
 
 impl Default for NmpcSettings {
@@ -127,6 +143,7 @@ impl Default for NmpcSettings {
             qp_solver: QpSolverKind::Riccati,
             qp_active_set: true,
             qp_first_active_set_min_horizon: 8,
+            law_warm_start_min_horizon: 10,
         }
     }
 }
@@ -134,11 +151,17 @@ impl Default for NmpcSettings {
 /// Largest horizon accepted (memory is sized up front from it).
 pub const MAX_HORIZON: usize = 200;
 
+/// A `*_min_horizon` setting that switches its feature on at every horizon.
+pub const MIN_HORIZON_ALWAYS: usize = 1;
+
+/// A `*_min_horizon` setting that switches its feature on at none.
+pub const MIN_HORIZON_NEVER: usize = MAX_HORIZON + 1;
+
 /// `qp_first_active_set_min_horizon` that tries the first QP's Newton at every horizon.
-pub const FIRST_QP_ACTIVE_SET_ALWAYS: usize = 1;
+pub const FIRST_QP_ACTIVE_SET_ALWAYS: usize = MIN_HORIZON_ALWAYS;
 
 /// `qp_first_active_set_min_horizon` that never tries it.
-pub const FIRST_QP_ACTIVE_SET_NEVER: usize = MAX_HORIZON + 1;
+pub const FIRST_QP_ACTIVE_SET_NEVER: usize = MIN_HORIZON_NEVER;
 
 /// `qp_first_active_set_min_horizon` that tries the first QP's Newton at every
 /// horizon (`on`) or at none, whatever the default's threshold says.
@@ -180,6 +203,12 @@ impl NmpcSettings {
             self.qp_first_active_set_min_horizon,
             FIRST_QP_ACTIVE_SET_ALWAYS,
             FIRST_QP_ACTIVE_SET_NEVER,
+        )?;
+        error::int_in_range(
+            "law_warm_start_min_horizon",
+            self.law_warm_start_min_horizon,
+            MIN_HORIZON_ALWAYS,
+            MIN_HORIZON_NEVER,
         )?;
         if self.qp_max_iter == 0 {
             return Err(ConfigError::new("qp_max_iter", "must be >= 1, got 0"));
@@ -228,6 +257,12 @@ impl NmpcSettings {
         self.horizon >= self.qp_first_active_set_min_horizon
     }
 
+    /// Whether a solve whose plan has run out may start from the local law's
+    /// rollout (`law_warm_start_min_horizon`).
+    pub fn law_warm_start(&self) -> bool {
+        self.horizon >= self.law_warm_start_min_horizon
+    }
+
     /// `V(e) = ||e||_P^2` with the terminal weight (the dual-mode switch uses it too).
     pub fn terminal_value(&self, e: &crate::State) -> f64 {
         e.iter()
@@ -272,6 +307,19 @@ mod tests {
             ..Default::default()
         };
         assert!(always.first_qp_active_set());
+        // The law's warm start: off at the default N = 5, on from N = 10.
+        assert!(!s.law_warm_start());
+        assert!(NmpcSettings {
+            horizon: 10,
+            ..Default::default()
+        }
+        .law_warm_start());
+        assert!(!NmpcSettings {
+            horizon: MAX_HORIZON,
+            law_warm_start_min_horizon: MIN_HORIZON_NEVER,
+            ..Default::default()
+        }
+        .law_warm_start());
     }
 
     #[test]
@@ -294,6 +342,14 @@ mod tests {
         assert_eq!(
             bad(|s| s.qp_first_active_set_min_horizon = FIRST_QP_ACTIVE_SET_NEVER + 1),
             "qp_first_active_set_min_horizon"
+        );
+        assert_eq!(
+            bad(|s| s.law_warm_start_min_horizon = 0),
+            "law_warm_start_min_horizon"
+        );
+        assert_eq!(
+            bad(|s| s.law_warm_start_min_horizon = MIN_HORIZON_NEVER + 1),
+            "law_warm_start_min_horizon"
         );
         let rate_on_clarabel = NmpcSettings {
             s: [1e-3; 6],

@@ -58,6 +58,8 @@ pub struct SolveInfo {
     pub qp_active_set: u32,
     /// Of `qp_active_set`, the QPs the crossover solved.
     pub qp_crossover: u32,
+    /// Whether the SQP started from the law's rollout ([`Nmpc::solve_from_law`]).
+    pub law_guess: bool,
 }
 
 /// The QP solver(s) behind the SQP.
@@ -303,11 +305,57 @@ impl Nmpc {
         u_prev: &Thrust,
         shift: usize,
     ) -> Result<SolveInfo, SolveFailure> {
-        let n = self.settings.horizon;
-        let u_max = self.model.thrusters().u_max();
-        if !x0.iter().all(|v| v.is_finite()) || !self.refs.iter().flatten().all(|v| v.is_finite()) {
-            return Err(SolveFailure::NonFinite);
+        self.check_inputs(x0)?;
+        self.shifted_guess(x0, shift);
+        self.iterate(x0, u_prev)
+    }
+
+    /// As [`Nmpc::solve`], but started from whichever of two guesses has the
+    /// lower NLP cost: the shifted plan, or the rollout from `x0` along the
+    /// references of a feedback law `law(x, x_ref)` ([`SolveInfo::law_guess`]
+    /// says which). For a solve whose plan has run out, where the shifted plan
+    /// holds its last thrust over the whole horizon: the dual-mode warm start
+    /// from the local law. Measured on Case I at N = 100, exact feedback: the
+    /// solves after the local law held the vehicle for a whole horizon took
+    /// 6-7 SQP iterations and up to 9 ms from the held thrust, 4 from the law.
+    /// Taken unconditionally, the law's guess made the SQP stop at a worse
+    /// plan in the saturated phase of Case I at N = 5 with an input-rate
+    /// weight (a 6.6 cm excursion, position MSE 3.8e-5 against 1.1e-5), where
+    /// the law, far outside its terminal set, is the worse guess; the cost
+    /// comparison keeps the held thrust there. [`crate::docking::DockingController`]
+    /// calls it from `NmpcSettings::law_warm_start_min_horizon` up (why: that
+    /// setting's documentation).
+    pub fn solve_from_law(
+        &mut self,
+        x0: &State,
+        u_prev: &Thrust,
+        shift: usize,
+        law: impl Fn(&State, &State) -> Thrust,
+    ) -> Result<SolveInfo, SolveFailure> {
+        self.check_inputs(x0)?;
+        self.shifted_guess(x0, shift);
+        let (dt, xs, us) = (self.settings.dt, &mut self.trial_xs, &mut self.trial_us);
+        xs[0] = *x0;
+        for k in 0..us.len() {
+            us[k] = law(&xs[k], &self.refs[k]);
+            xs[k + 1] = self.model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);
         }
+        // (A non-finite law guess compares false and is not taken.)
+        let from_law = self.cost(&self.trial_xs, &self.trial_us, u_prev)
+            < self.cost(&self.xs, &self.us, u_prev);
+        if from_law {
+            std::mem::swap(&mut self.xs, &mut self.trial_xs);
+            std::mem::swap(&mut self.us, &mut self.trial_us);
+        }
+        let mut info = self.iterate(x0, u_prev)?;
+        info.law_guess = from_law;
+        Ok(info)
+    }
+
+    /// The previous plan shifted by `shift` ticks (its last thrust held;
+    /// cold: zero thrust), rolled out from `x0`, into `us`, `xs`.
+    fn shifted_guess(&mut self, x0: &State, shift: usize) {
+        let n = self.settings.horizon;
         for k in 0..n {
             self.us[k] = if self.has_plan {
                 self.plan_us[(k + shift).min(n - 1)]
@@ -316,7 +364,19 @@ impl Nmpc {
             };
         }
         rollout(&self.model, self.settings.dt, x0, &self.us, &mut self.xs);
+    }
 
+    fn check_inputs(&self, x0: &State) -> Result<(), SolveFailure> {
+        if !x0.iter().all(|v| v.is_finite()) || !self.refs.iter().flatten().all(|v| v.is_finite()) {
+            return Err(SolveFailure::NonFinite);
+        }
+        Ok(())
+    }
+
+    /// The SQP iterations from the guess in `us`, `xs`; on success the result
+    /// becomes the plan.
+    fn iterate(&mut self, x0: &State, u_prev: &Thrust) -> Result<SolveInfo, SolveFailure> {
+        let u_max = self.model.thrusters().u_max();
         let max_iter = if self.settings.rti {
             1
         } else {
@@ -534,6 +594,73 @@ mod tests {
         // 5 s after a 7 cm offset the exact-feedback NMPC has converged; 1 mm
         // would not be reached by a mis-signed gradient or a stale Jacobian.
         assert!(e.fixed_rows::<3>(0).norm() < 1e-3, "error {e:?}");
+    }
+
+    /// `solve_from_law` after the plan has run out (shift = N, the shifted
+    /// guess the held last thrust): a law that returns the optimum's own
+    /// thrusts is the cheaper guess, is taken, and ends the solve after one
+    /// iteration at the optimum's cost, called at the rollout's states and
+    /// the references stage by stage; a law that returns zero thrust is the
+    /// dearer guess, and the solve is bit for bit the plain one from the
+    /// shifted plan.
+    #[test]
+    fn solve_from_law_takes_the_cheaper_guess() {
+        let st = NmpcSettings::default();
+        let n = st.horizon;
+        let model = Uuv::default();
+        let solved = || {
+            let mut nmpc = Nmpc::new(st.clone(), model.clone()).unwrap();
+            for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
+                *r = straight_line(j as f64 * st.dt, 0.5, 0.7);
+            }
+            let mut x0 = straight_line(0.0, 0.5, 0.7);
+            x0[0] += 0.05;
+            x0[4] = 0.0;
+            let info = nmpc.solve(&x0, &Thrust::zeros(), 0).unwrap();
+            (nmpc, x0, info)
+        };
+        let (mut nmpc, x0, cold) = solved();
+        assert!(cold.converged && cold.iterations >= 2, "{cold:?}");
+        let optimum = nmpc.planned_thrust().to_vec();
+        let refs = nmpc.refs.clone();
+        let calls = std::cell::RefCell::new(Vec::new());
+        let warm = nmpc
+            .solve_from_law(&x0, &Thrust::zeros(), n, |x, x_ref| {
+                let mut calls = calls.borrow_mut();
+                calls.push((*x, *x_ref));
+                optimum[calls.len() - 1]
+            })
+            .unwrap();
+        assert!(
+            warm.law_guess && warm.converged && warm.iterations == 1,
+            "{warm:?}"
+        );
+        // The same optimum: the cost to the SQP's own tolerance (kkt 1e-6 is the
+        // relative cost change of a step). The thrusts are not compared: with
+        // R = 1e-4 the cost is so flat in them that that one step moves a
+        // saturated plan's wrench by up to 51 N (measured) at a cost change
+        // under 1e-6.
+        assert!(
+            (warm.cost - cold.cost).abs() <= 1e-6 * cold.cost,
+            "{warm:?} {cold:?}"
+        );
+        let calls = calls.into_inner();
+        assert_eq!(calls.len(), n);
+        let mut x = x0;
+        for (k, (xk, rk)) in calls.iter().enumerate() {
+            assert_eq!((xk, rk), (&x, &refs[k]), "stage {k}");
+            x = model.rk4(&x, &optimum[k], &Wrench::zeros(), st.dt);
+        }
+        // Zero thrust is the dearer guess than the held last thrust here.
+        let (mut a, _, _) = solved();
+        let (mut b, _, _) = solved();
+        let ia = a
+            .solve_from_law(&x0, &Thrust::zeros(), n, |_, _| Thrust::zeros())
+            .unwrap();
+        let ib = b.solve(&x0, &Thrust::zeros(), n).unwrap();
+        assert!(!ia.law_guess);
+        assert_eq!((ia.cost, ia.iterations), (ib.cost, ib.iterations));
+        assert_eq!(a.planned_thrust(), b.planned_thrust());
     }
 
     #[test]

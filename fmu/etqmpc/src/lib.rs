@@ -34,7 +34,9 @@ use controller::docking::{ControllerSnapshot, DockingController};
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
-use controller::nmpc::{FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER};
+use controller::nmpc::{
+    FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER, MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER,
+};
 use controller::{DockMotion, Error, State, Thrust, Uuv};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
@@ -450,6 +452,20 @@ impl Model for Controller {
                 never = FIRST_QP_ACTIVE_SET_NEVER,
             )),
         );
+        v.push(
+            Variable::integer("nmpc.lawWarmStartMinHorizon", |m: &mut Self| {
+                &mut m.data.params.law_warm_start_min_horizon
+            })
+            .parameter()
+            .describe(format!(
+                "from this horizon N up, an NMPC solve whose plan has run out starts from the \
+                 local law's rollout along the references where that costs less than holding \
+                 the last thrust, in [{always}, {never}]: {always} at every N, {never} at none \
+                 (it saves SQP iterations at long horizons; Case I at N = 5 tracks worse with it)",
+                always = MIN_HORIZON_ALWAYS,
+                never = MIN_HORIZON_NEVER,
+            )),
+        );
         v
     }
 
@@ -669,6 +685,7 @@ mod tests {
             "link.bitsSent",
             "nmpc.qpActiveSet",
             "nmpc.qpFirstActiveSetMinHorizon",
+            "nmpc.lawWarmStartMinHorizon",
         ] {
             expected.push(n.into());
         }

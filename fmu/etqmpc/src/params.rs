@@ -26,6 +26,9 @@ pub(crate) struct Params {
     /// `nmpc.qp_first_active_set_min_horizon`: from this horizon up, the Newton
     /// is tried on the first QP too.
     pub(crate) qp_first_active_set_min_horizon: i32,
+    /// `nmpc.law_warm_start_min_horizon`: from this horizon up, a solve whose
+    /// plan has run out may start from the local law's rollout.
+    pub(crate) law_warm_start_min_horizon: i32,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -126,6 +129,7 @@ impl Default for Params {
             link: LinkParams::default(),
             qp_active_set: s.nmpc.qp_active_set,
             qp_first_active_set_min_horizon: s.nmpc.qp_first_active_set_min_horizon as i32,
+            law_warm_start_min_horizon: s.nmpc.law_warm_start_min_horizon as i32,
         }
     }
 }
@@ -142,6 +146,19 @@ pub(crate) fn describe(field: &str, message: &str) -> String {
     }
 }
 
+/// A `*MinHorizon` parameter as the settings' `usize`. Negative values would
+/// wrap in the conversion; the range check itself is the settings' (named
+/// through `fmu_name`).
+fn min_horizon(value: i32, name: &str) -> Result<usize, String> {
+    usize::try_from(value).map_err(|_| {
+        format!(
+            "parameter `{name}` must be an integer in [{}, {}], got {value}",
+            controller::nmpc::MIN_HORIZON_ALWAYS,
+            controller::nmpc::MIN_HORIZON_NEVER,
+        )
+    })
+}
+
 /// FMU name of a [`ControllerSettings`] field (or an initial input), for messages.
 pub(crate) fn fmu_name(field: &str) -> String {
     let known = [
@@ -156,6 +173,10 @@ pub(crate) fn fmu_name(field: &str) -> String {
         (
             "nmpc.qp_first_active_set_min_horizon",
             "parameter `nmpc.qpFirstActiveSetMinHorizon`",
+        ),
+        (
+            "nmpc.law_warm_start_min_horizon",
+            "parameter `nmpc.lawWarmStartMinHorizon`",
         ),
         ("link.bandwidth", "parameter `link.bandwidth`"),
         ("dock.u", "input `hov.u`"),
@@ -197,17 +218,14 @@ impl Params {
         if self.n < 1 {
             return Err(format!("parameter `N` must be >= 1, got {}", self.n));
         }
-        // Negative values would wrap in the conversion; the range check itself
-        // is the settings' (named through `fmu_name`).
-        let first_qp_min_horizon = usize::try_from(self.qp_first_active_set_min_horizon)
-            .map_err(|_| {
-                format!(
-                    "parameter `nmpc.qpFirstActiveSetMinHorizon` must be an integer in [{}, {}], got {}",
-                    controller::nmpc::FIRST_QP_ACTIVE_SET_ALWAYS,
-                    controller::nmpc::FIRST_QP_ACTIVE_SET_NEVER,
-                    self.qp_first_active_set_min_horizon
-                )
-            })?;
+        let first_qp_min_horizon = min_horizon(
+            self.qp_first_active_set_min_horizon,
+            "nmpc.qpFirstActiveSetMinHorizon",
+        )?;
+        let law_min_horizon = min_horizon(
+            self.law_warm_start_min_horizon,
+            "nmpc.lawWarmStartMinHorizon",
+        )?;
         let mut s = ControllerSettings::default();
         s.nmpc.dt = self.ts;
         s.nmpc.horizon = self.n as usize;
@@ -219,6 +237,7 @@ impl Params {
         s.feedback.quantize = self.quantize;
         s.nmpc.qp_active_set = self.qp_active_set;
         s.nmpc.qp_first_active_set_min_horizon = first_qp_min_horizon;
+        s.nmpc.law_warm_start_min_horizon = law_min_horizon;
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))
@@ -233,7 +252,7 @@ mod tests {
 
     #[test]
     fn invalid_parameters_name_the_fmu_parameter() {
-        let cases: [(Breaker, &str); 10] = [
+        let cases: [(Breaker, &str); 12] = [
             (|p| p.sigma = 0.0, "`sigma`"),
             (|p| p.n = 0, "`N`"),
             (|p| p.ts = -0.01, "`Ts`"),
@@ -249,6 +268,14 @@ mod tests {
             (
                 |p| p.qp_first_active_set_min_horizon = 202,
                 "`nmpc.qpFirstActiveSetMinHorizon`",
+            ),
+            (
+                |p| p.law_warm_start_min_horizon = -1,
+                "`nmpc.lawWarmStartMinHorizon`",
+            ),
+            (
+                |p| p.law_warm_start_min_horizon = 0,
+                "`nmpc.lawWarmStartMinHorizon`",
             ),
         ];
         for (break_it, name) in cases {

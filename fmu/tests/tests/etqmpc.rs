@@ -547,6 +547,20 @@ fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
 }
 
 #[test]
+fn the_law_warm_start_parameter_equals_the_scenario_runners() {
+    // Off at Case I's N = 5 by default (from N = 10); switched on for every N here.
+    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
+    assert!(!nmpc.law_warm_start());
+    let name = "nmpc.lawWarmStartMinHorizon";
+    let always = controller::nmpc::MIN_HORIZON_ALWAYS;
+    parameter_equals_the_scenario_runners(
+        name,
+        |c| assert_eq!(c.set_int(&[name], &[always as i32]), Status::Ok),
+        |n| n.law_warm_start_min_horizon = always,
+    );
+}
+
+#[test]
 fn fmu_state_with_a_link_reproduces_bit_for_bit() {
     // The link's queue, loss-chain state and thrust ring are part of the FMU state.
     let mut s = Scenario::case(2).unwrap();
