@@ -153,11 +153,17 @@ impl RiccatiCache {
     /// the interior or is not finite.
     pub fn scale(&mut self) -> bool {
         let pt = &self.pt;
-        let pos = |v: &Vec12| v.iter().all(|x| *x > 0.0 && x.is_finite());
-        let inside = (0..self.n)
-            .all(|k| pos(&pt.su[k]) && pos(&pt.zu[k]) && pos(&pt.sb[k]) && pos(&pt.zb[k]))
-            && pt.st0 > 0.0
-            && pt.zt0 > 0.0;
+        // Over slices and without early exits: with nalgebra's matrix iterators
+        // and a branch per entry, `scale` was 5.2 % of the instructions of the
+        // Case I ETQMPC run, 3.1 % so (callgrind; the rest is `w_inv * w_inv`).
+        let pos = |v: &Vec12| {
+            v.as_slice()
+                .iter()
+                .fold(true, |ok, x| ok & (*x > 0.0) & x.is_finite())
+        };
+        let inside = (0..self.n).fold(pt.st0 > 0.0 && pt.zt0 > 0.0, |ok, k| {
+            ok & pos(&pt.su[k]) & pos(&pt.zu[k]) & pos(&pt.sb[k]) & pos(&pt.zb[k])
+        });
         let Some((w, w_inv)) = soc::nt_scaling(&pt.sc, &pt.zc) else {
             return false;
         };
@@ -165,7 +171,7 @@ impl RiccatiCache {
         self.w_inv = w_inv;
         self.w_inv2 = w_inv * w_inv;
         self.lambda_c = w * pt.zc;
-        inside && self.w_inv2.iter().all(|v| v.is_finite())
+        inside && self.w_inv2.as_slice().iter().all(|v| v.is_finite())
     }
 
     /// Fold every inequality and slack into the stage Hessians (identity
