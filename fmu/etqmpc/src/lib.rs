@@ -461,7 +461,8 @@ impl Model for Controller {
                 "from this horizon N up, an NMPC solve whose plan has run out starts from the \
                  local law's rollout along the references where that costs less than holding \
                  the last thrust, in [{always}, {never}]: {always} at every N, {never} at none \
-                 (it saves SQP iterations at long horizons; Case I at N = 5 tracks worse with it)",
+                 (it saves SQP iterations at long horizons; at N = 5 with sparse triggering \
+                 Case I tracks worse with it)",
                 always = MIN_HORIZON_ALWAYS,
                 never = MIN_HORIZON_NEVER,
             )),
