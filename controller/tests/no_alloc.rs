@@ -5,7 +5,7 @@
 
 use controller::docking::{ControllerKind, DockingController};
 use controller::nmpc::{
-    first_qp_active_set_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
+    min_horizon_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
 };
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::Scenario;
@@ -68,7 +68,7 @@ fn riccati_sqp_solve_allocates_nothing() {
             rti,
             qp_solver: QpSolverKind::Riccati,
             qp_active_set,
-            qp_first_active_set_min_horizon: first_qp_active_set_everywhere(qp_first_active_set),
+            qp_first_active_set_min_horizon: min_horizon_everywhere(qp_first_active_set),
             ..Default::default()
         };
         let mut by_active_set = 0;

@@ -3,7 +3,7 @@
 
 use controller::docking::ControllerKind;
 use controller::nmpc::{
-    first_qp_active_set_everywhere, Nmpc, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS,
+    min_horizon_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
 };
 use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::{Run, Scenario};
@@ -144,7 +144,7 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
         let s = NmpcSettings {
             horizon: 20,
             max_iter: 100,
-            qp_first_active_set_min_horizon: first_qp_active_set_everywhere(first),
+            qp_first_active_set_min_horizon: min_horizon_everywhere(first),
             ..Default::default()
         };
         Nmpc::new(s, uuv.clone()).unwrap()
@@ -219,7 +219,7 @@ fn first_qp_newton_keeps_each_solve_independent_of_the_earlier_ones() {
             horizon: 20,
             max_iter: 100,
             qp_active_set,
-            qp_first_active_set_min_horizon: FIRST_QP_ACTIVE_SET_ALWAYS,
+            qp_first_active_set_min_horizon: MIN_HORIZON_ALWAYS,
             ..Default::default()
         };
         let mut running = Nmpc::new(settings.clone(), uuv.clone()).unwrap();

@@ -8,7 +8,7 @@
 use controller::model::{State, Uuv};
 use controller::nmpc::qp::{ClarabelQp, QpData, QpSolution, QpStatus, Velocity, VEL};
 use controller::nmpc::riccati::RiccatiQp;
-use controller::nmpc::{NmpcSettings, FIRST_QP_ACTIVE_SET_NEVER};
+use controller::nmpc::{NmpcSettings, MIN_HORIZON_NEVER};
 use controller::{Thrust, Wrench};
 use std::collections::BTreeMap;
 
@@ -1052,7 +1052,7 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
         let n = 1 + rng.below(30);
         let kind = KINDS[case % KINDS.len()];
         let st = NmpcSettings {
-            qp_first_active_set_min_horizon: FIRST_QP_ACTIVE_SET_NEVER,
+            qp_first_active_set_min_horizon: MIN_HORIZON_NEVER,
             ..settings(n)
         };
         let d = random_qp(&mut rng, &st, &model, kind);

@@ -224,7 +224,7 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
         overrides.push(("qp_active_set", json!(on)));
     }
     if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
-        let from = controller::nmpc::first_qp_active_set_everywhere(on);
+        let from = controller::nmpc::min_horizon_everywhere(on);
         overrides.push(("qp_first_active_set_min_horizon", json!(from)));
     }
     if let Some(n) = args.opt::<usize>("horizon")? {

@@ -7,7 +7,7 @@ mod settings;
 mod sqp;
 
 pub use settings::{
-    first_qp_active_set_everywhere, NmpcSettings, QpSolverKind, FIRST_QP_ACTIVE_SET_ALWAYS,
-    FIRST_QP_ACTIVE_SET_NEVER, MAX_HORIZON, MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER,
+    min_horizon_everywhere, NmpcSettings, QpSolverKind, MAX_HORIZON, MIN_HORIZON_ALWAYS,
+    MIN_HORIZON_NEVER,
 };
 pub use sqp::{Nmpc, PlanBuffers, SolveFailure, SolveInfo};

@@ -158,19 +158,13 @@ pub const MIN_HORIZON_ALWAYS: usize = 1;
 /// A `*_min_horizon` setting that switches its feature on at none.
 pub const MIN_HORIZON_NEVER: usize = MAX_HORIZON + 1;
 
-/// `qp_first_active_set_min_horizon` that tries the first QP's Newton at every horizon.
-pub const FIRST_QP_ACTIVE_SET_ALWAYS: usize = MIN_HORIZON_ALWAYS;
-
-/// `qp_first_active_set_min_horizon` that never tries it.
-pub const FIRST_QP_ACTIVE_SET_NEVER: usize = MIN_HORIZON_NEVER;
-
-/// `qp_first_active_set_min_horizon` that tries the first QP's Newton at every
-/// horizon (`on`) or at none, whatever the default's threshold says.
-pub fn first_qp_active_set_everywhere(on: bool) -> usize {
+/// A `*_min_horizon` setting that switches its feature on at every horizon
+/// (`on`) or at none, whatever the default's threshold says.
+pub fn min_horizon_everywhere(on: bool) -> usize {
     if on {
-        FIRST_QP_ACTIVE_SET_ALWAYS
+        MIN_HORIZON_ALWAYS
     } else {
-        FIRST_QP_ACTIVE_SET_NEVER
+        MIN_HORIZON_NEVER
     }
 }
 
@@ -202,8 +196,8 @@ impl NmpcSettings {
         error::int_in_range(
             "qp_first_active_set_min_horizon",
             self.qp_first_active_set_min_horizon,
-            FIRST_QP_ACTIVE_SET_ALWAYS,
-            FIRST_QP_ACTIVE_SET_NEVER,
+            MIN_HORIZON_ALWAYS,
+            MIN_HORIZON_NEVER,
         )?;
         error::int_in_range(
             "law_warm_start_min_horizon",
@@ -293,18 +287,15 @@ mod tests {
         assert!(long.first_qp_active_set());
         let never = NmpcSettings {
             horizon: MAX_HORIZON,
-            qp_first_active_set_min_horizon: FIRST_QP_ACTIVE_SET_NEVER,
+            qp_first_active_set_min_horizon: MIN_HORIZON_NEVER,
             ..Default::default()
         };
         never.validate().unwrap();
         assert!(!never.first_qp_active_set());
-        assert_eq!(
-            first_qp_active_set_everywhere(false),
-            FIRST_QP_ACTIVE_SET_NEVER
-        );
+        assert_eq!(min_horizon_everywhere(false), MIN_HORIZON_NEVER);
         let always = NmpcSettings {
             horizon: 1,
-            qp_first_active_set_min_horizon: first_qp_active_set_everywhere(true),
+            qp_first_active_set_min_horizon: min_horizon_everywhere(true),
             ..Default::default()
         };
         assert!(always.first_qp_active_set());
@@ -341,7 +332,7 @@ mod tests {
             "qp_first_active_set_min_horizon"
         );
         assert_eq!(
-            bad(|s| s.qp_first_active_set_min_horizon = FIRST_QP_ACTIVE_SET_NEVER + 1),
+            bad(|s| s.qp_first_active_set_min_horizon = MIN_HORIZON_NEVER + 1),
             "qp_first_active_set_min_horizon"
         );
         assert_eq!(

@@ -34,9 +34,7 @@ use controller::docking::{ControllerSnapshot, DockingController};
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
-use controller::nmpc::{
-    FIRST_QP_ACTIVE_SET_ALWAYS, FIRST_QP_ACTIVE_SET_NEVER, MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER,
-};
+use controller::nmpc::{MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER};
 use controller::{DockMotion, Error, State, Thrust, Uuv};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
@@ -448,8 +446,8 @@ impl Model for Controller {
                  solve too, from the thrusts the warm start holds at a bound (verified, else the \
                  interior point), in [{always}, {never}]: {always} at every N, {never} at none; \
                  it pays where the terminal slack is rarely active (Case I: from N = 8)",
-                always = FIRST_QP_ACTIVE_SET_ALWAYS,
-                never = FIRST_QP_ACTIVE_SET_NEVER,
+                always = MIN_HORIZON_ALWAYS,
+                never = MIN_HORIZON_NEVER,
             )),
         );
         v.push(

@@ -538,7 +538,7 @@ fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
     assert_eq!(nmpc.horizon, 5);
     assert!(!nmpc.first_qp_active_set());
     let name = "nmpc.qpFirstActiveSetMinHorizon";
-    let always = controller::nmpc::FIRST_QP_ACTIVE_SET_ALWAYS;
+    let always = controller::nmpc::MIN_HORIZON_ALWAYS;
     parameter_equals_the_scenario_runners(
         name,
         |c| assert_eq!(c.set_int(&[name], &[always as i32]), Status::Ok),
