@@ -93,7 +93,7 @@ pub struct NmpcSettings {
     /// (ETQMPC: in 53 % of the solves at N = 5, 37 % at 6, 14 % at 7, 8 % at 8,
     /// 4 % at 10, none at 100). Case I closed loop, six rounds of
     /// `etqmpc-bench closed-loop --horizon N` on against off, CPU per simulated
-    /// s, median round (README "Performance"): ETQMPC +15 % at N = 5, +9 % at
+    /// s, median round (docs/performance.md): ETQMPC +15 % at N = 5, +9 % at
     /// 6, 0 at 7, -3 % at 8, -13 % at 10, -6 % at 20; periodic MPC +11 %, -7 %,
     /// then -19..-24 % from N = 7 up; at N = 100 periodic MPC's p99 solve falls
     /// from 2.5-2.9 to 0.7-1.0 ms.
@@ -113,7 +113,7 @@ pub struct NmpcSettings {
     /// every solve is such a re-solve, it is 1.18 (worse in 11 of 16); both
     /// guesses reach the same NLP cost there, and the plans they reach differ
     /// where the cost hardly sees them (R = 1e-4), which each plan's N ticks
-    /// of open loop then show (README "Performance").
+    /// of open loop then show (docs/performance.md).
     pub law_warm_start_min_horizon: usize,
 }
 
