@@ -3,6 +3,7 @@
 use crate::cpu::thread_cpu_s;
 use crate::{nmpc_settings, with_overrides, Args};
 use controller::docking::{ControllerKind, DockingController};
+use controller::metrics::Spread;
 use controller::model::State;
 use controller::nmpc::{Nmpc, NmpcSettings};
 use controller::scenario::Scenario;
@@ -183,9 +184,12 @@ fn timed_run(
     let sim_s = steps as f64 * dt;
     let stats = ctrl.stats();
     let solve_s = stats.solve_time_total_us * 1e-6;
-    let mut per_solve = stats.solve_time_us.clone();
-    per_solve.sort_by(f64::total_cmp);
-    let at = |p: f64| per_solve[((per_solve.len() - 1) as f64 * p) as usize];
+    let per_solve = &stats.solve_time_us;
+    // The nearest rank, as the replay's `np.percentile(..., method="nearest")`
+    // in bench/harness.py. (This used to round the rank down: of the 26 solves
+    // of ETQMPC on exact feedback at N = 100 it reported the second longest as
+    // the p99, which hid a 1-in-26 slow solve.)
+    let spread = Spread::of(per_solve);
     let row = json!({
         "controller_cpu_s_per_sim_s": ctrl_cpu / sim_s,
         "controller_wall_s_per_sim_s": ctrl_wall / sim_s,
@@ -200,9 +204,9 @@ fn timed_run(
         "mse_position_mean": sq / steps as f64,
         // Wall time of each solve: what has to fit the 10 ms period.
         "solve_us": {
-            "median": at(0.5),
-            "p99": at(0.99),
-            "max": at(1.0),
+            "median": spread.median,
+            "p99": spread.p99,
+            "max": spread.max,
             "over_2ms": per_solve.iter().filter(|us| **us > 2000.0).count(),
         },
     });

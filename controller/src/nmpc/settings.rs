@@ -104,9 +104,10 @@ pub struct NmpcSettings {
     /// the whole horizon) starts from the local law's rollout along the
     /// references where that has the lower NLP cost: the dual-mode warm start
     /// (default 10; 1..=201: 1 at every horizon, 201 at none). It saves SQP
-    /// iterations (Case I at N = 100, exact feedback: p99 solve 0.9-1.6 ms
-    /// against 6.0-6.8 in four paired rounds of `etqmpc-bench closed-loop
-    /// --horizon 100`; one of its 26 solves still takes 4-7 ms), and tracks
+    /// iterations (Case I at N = 100, exact feedback: second longest of its
+    /// 26 solves 0.9-1.6 ms against 6.0-6.8 in four paired rounds of
+    /// `etqmpc-bench closed-loop --horizon 100`; the longest, at t = 6.54 s
+    /// where the held thrust costs less, still takes 4-7 ms), and tracks
     /// as well as the held thrust from N = 8 up: over 16 perturbed Case I
     /// starts its position MSE over the held thrust's has median 0.97-1.05 at
     /// N = 8-100 with sigma 0.006 and 0.015. At N = 5 with sigma = 0.015, where
