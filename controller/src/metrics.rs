@@ -199,6 +199,10 @@ mod tests {
         let v: Vec<f64> = (1..=101).map(|i| i as f64).collect();
         let s = Spread::of(&v);
         assert_eq!((s.median, s.p99, s.max), (51.0, 100.0, 101.0));
+        // The nearest rank, not the rank rounded down: of 26 solves (ETQMPC on
+        // exact feedback at N = 100) the p99 is the longest (rank 24.75 -> 25).
+        let few: Vec<f64> = (1..=26).map(|i| i as f64).collect();
+        assert_eq!(Spread::of(&few).p99, 26.0);
         assert_eq!(Spread::of(&[]), Spread::default());
     }
 
