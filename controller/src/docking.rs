@@ -382,21 +382,15 @@ impl DockingController {
             let started = Instant::now();
             let result = match self.solver_faults.take() {
                 Some(failure) => Err(failure),
-                // The plan has run out: the shifted plan holds its last
-                // thrust over the whole horizon. From the horizon the settings
-                // name up, start from the local law's rollout instead where
-                // that costs less (`nmpc.law_warm_start_min_horizon`).
-                None if shift >= self.nmpc.horizon()
-                    && self.nmpc.has_plan()
-                    && self.nmpc.settings().law_warm_start() =>
-                {
+                // Where the plan has run out, the local law's rollout is the
+                // other guess (from `nmpc.law_warm_start_min_horizon` up).
+                None => {
                     let local = &self.local;
                     self.nmpc
                         .solve_from_law(x_q, &self.u_prev, shift, |x, x_d| {
                             local.command(x, x_d).thrust
                         })
                 }
-                None => self.nmpc.solve(x_q, &self.u_prev, shift),
             };
             let us = started.elapsed().as_secs_f64() * 1e6;
             self.stats.solve_time_total_us += us;

@@ -328,22 +328,23 @@ mod tests {
         assert_eq!(bad(|s| s.dt = f64::NAN), "dt");
         assert_eq!(bad(|s| s.disturbance_bound = 1e3), "disturbance_bound");
         assert_eq!(bad(|s| s.s[2] = 1e-3), "s[2]");
-        assert_eq!(
-            bad(|s| s.qp_first_active_set_min_horizon = 0),
-            "qp_first_active_set_min_horizon"
-        );
-        assert_eq!(
-            bad(|s| s.qp_first_active_set_min_horizon = MIN_HORIZON_NEVER + 1),
-            "qp_first_active_set_min_horizon"
-        );
-        assert_eq!(
-            bad(|s| s.law_warm_start_min_horizon = 0),
-            "law_warm_start_min_horizon"
-        );
-        assert_eq!(
-            bad(|s| s.law_warm_start_min_horizon = MIN_HORIZON_NEVER + 1),
-            "law_warm_start_min_horizon"
-        );
+        // Every `*_min_horizon` setting, just outside [ALWAYS, NEVER] on both sides.
+        type Field = fn(&mut NmpcSettings) -> &mut usize;
+        let min_horizons: [(&str, Field); 2] = [
+            ("qp_first_active_set_min_horizon", |s| {
+                &mut s.qp_first_active_set_min_horizon
+            }),
+            ("law_warm_start_min_horizon", |s| {
+                &mut s.law_warm_start_min_horizon
+            }),
+        ];
+        for (field, value) in min_horizons {
+            for outside in [MIN_HORIZON_ALWAYS - 1, MIN_HORIZON_NEVER + 1] {
+                let mut s = NmpcSettings::default();
+                *value(&mut s) = outside;
+                assert_eq!(s.validate().unwrap_err().field, field, "{outside}");
+            }
+        }
         let rate_on_clarabel = NmpcSettings {
             s: [1e-3; 6],
             qp_solver: QpSolverKind::Clarabel,

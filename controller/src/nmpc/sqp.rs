@@ -310,21 +310,22 @@ impl Nmpc {
         self.iterate(x0, u_prev)
     }
 
-    /// As [`Nmpc::solve`], but started from whichever of two guesses has the
-    /// lower NLP cost: the shifted plan, or the rollout from `x0` along the
-    /// references of a feedback law `law(x, x_ref)` ([`SolveInfo::law_guess`]
-    /// says which). For a solve whose plan has run out, where the shifted plan
-    /// holds its last thrust over the whole horizon: the dual-mode warm start
-    /// from the local law. Measured on Case I at N = 100, exact feedback: the
+    /// As [`Nmpc::solve`], but where the plan has run out (`shift >= N`: the
+    /// shifted plan holds its last thrust over the whole horizon) and
+    /// [`NmpcSettings::law_warm_start`] allows it, started from whichever of
+    /// two guesses has the lower NLP cost: the shifted plan, or the rollout
+    /// from `x0` along the references of a feedback law `law(x, x_ref)`
+    /// ([`SolveInfo::law_guess`] says which). Otherwise it is [`Nmpc::solve`].
+    /// With the local law: the dual-mode warm start. Measured on Case I at N = 100, exact feedback: the
     /// solves after the local law held the vehicle for a whole horizon took
     /// 6-7 SQP iterations and up to 9 ms from the held thrust, 4 from the law.
     /// Taken unconditionally, the law's guess made the SQP stop at a worse
     /// plan in the saturated phase of Case I at N = 5 with an input-rate
     /// weight (a 6.6 cm excursion, position MSE 3.8e-5 against 1.1e-5), where
     /// the law, far outside its terminal set, is the worse guess; the cost
-    /// comparison keeps the held thrust there. [`crate::docking::DockingController`]
-    /// calls it from `NmpcSettings::law_warm_start_min_horizon` up (why: that
-    /// setting's documentation).
+    /// comparison keeps the held thrust there. Why it is on only from
+    /// `NmpcSettings::law_warm_start_min_horizon` up: that setting's
+    /// documentation.
     pub fn solve_from_law(
         &mut self,
         x0: &State,
@@ -332,6 +333,9 @@ impl Nmpc {
         shift: usize,
         law: impl Fn(&State, &State) -> Thrust,
     ) -> Result<SolveInfo, SolveFailure> {
+        if shift < self.settings.horizon || !self.has_plan || !self.settings.law_warm_start() {
+            return self.solve(x0, u_prev, shift);
+        }
         self.check_inputs(x0)?;
         self.shifted_guess(x0, shift);
         let (dt, xs, us) = (self.settings.dt, &mut self.trial_xs, &mut self.trial_us);
@@ -556,6 +560,7 @@ fn rollout(model: &Uuv, dt: f64, x0: &State, us: &[Thrust], xs: &mut [State]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nmpc::MIN_HORIZON_ALWAYS;
 
     /// A reference moving at constant body speed `speed` on heading `psi`
     /// (a trajectory the nominal model can follow exactly with constant thrust).
@@ -605,7 +610,10 @@ mod tests {
     /// shifted plan.
     #[test]
     fn solve_from_law_takes_the_cheaper_guess() {
-        let st = NmpcSettings::default();
+        let st = NmpcSettings {
+            law_warm_start_min_horizon: MIN_HORIZON_ALWAYS,
+            ..Default::default()
+        };
         let n = st.horizon;
         let model = Uuv::default();
         let solved = || {
