@@ -537,13 +537,9 @@ fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
     let nmpc = Scenario::case(1).unwrap().controller.nmpc;
     assert_eq!(nmpc.horizon, 5);
     assert!(!nmpc.first_qp_active_set());
-    let name = "nmpc.qpFirstActiveSetMinHorizon";
-    let always = controller::nmpc::MIN_HORIZON_ALWAYS;
-    parameter_equals_the_scenario_runners(
-        name,
-        |c| assert_eq!(c.set_int(&[name], &[always as i32]), Status::Ok),
-        |n| n.qp_first_active_set_min_horizon = always,
-    );
+    min_horizon_parameter_at_always("nmpc.qpFirstActiveSetMinHorizon", |n| {
+        &mut n.qp_first_active_set_min_horizon
+    });
 }
 
 #[test]
@@ -551,12 +547,23 @@ fn the_law_warm_start_parameter_equals_the_scenario_runners() {
     // Off at Case I's N = 5 by default (from N = 10); switched on for every N here.
     let nmpc = Scenario::case(1).unwrap().controller.nmpc;
     assert!(!nmpc.law_warm_start());
-    let name = "nmpc.lawWarmStartMinHorizon";
+    min_horizon_parameter_at_always("nmpc.lawWarmStartMinHorizon", |n| {
+        &mut n.law_warm_start_min_horizon
+    });
+}
+
+/// A `*MinHorizon` parameter at `MIN_HORIZON_ALWAYS` (its feature on at every
+/// N) against the scenario runner with the setting `field` alike
+/// ([`parameter_equals_the_scenario_runners`]).
+fn min_horizon_parameter_at_always(
+    name: &str,
+    field: fn(&mut controller::nmpc::NmpcSettings) -> &mut usize,
+) {
     let always = controller::nmpc::MIN_HORIZON_ALWAYS;
     parameter_equals_the_scenario_runners(
         name,
         |c| assert_eq!(c.set_int(&[name], &[always as i32]), Status::Ok),
-        |n| n.law_warm_start_min_horizon = always,
+        |n| *field(n) = always,
     );
 }
 
