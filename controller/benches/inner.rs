@@ -1,5 +1,6 @@
 //! Inner pieces of the controller, timed alone (issue #6): the RK4 step with its
-//! Jacobians, one linearisation of the horizon, one QP (Clarabel, set up once,
+//! Jacobians, the RK4 step's transposed-Jacobian product (an adjoint iteration's
+//! per-stage work), one linearisation of the horizon, one QP (Clarabel, set up once,
 //! data updated in place), one SQP iteration (an RTI solve: rollout, linearisation,
 //! QP, line search) and a planner solve. Plain harness (`harness = false`): each piece runs in batches
 //! and the median batch time per call is reported, in microseconds, as one JSON
@@ -85,6 +86,20 @@ fn main() {
             black_box(model.rk4(black_box(&x), black_box(&u), &Wrench::zeros(), 0.01));
         }),
     );
+    // What an adjoint iteration computes per stage instead of the Jacobians.
+    let v = State::from_element(1.0);
+    put(
+        "rk4_vjp",
+        time_us(51, 2000, || {
+            black_box(model.rk4_vjp(
+                black_box(&x),
+                black_box(&u),
+                &Wrench::zeros(),
+                0.01,
+                black_box(&v),
+            ));
+        }),
+    );
     for n in [5usize, 20, 100] {
         let (mut nmpc, x0) = setup(n, false);
         let xs = nmpc.predicted_states().to_vec();
@@ -126,6 +141,7 @@ fn main() {
             defects: &defects,
             u_prev: &zero,
             u_max: model.thrusters().u_max(),
+            jacobians_kept: false,
         };
         let mut data = QpData::new(&settings);
         data.fill(&settings, &lin);

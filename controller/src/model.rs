@@ -360,6 +360,40 @@ impl Uuv {
         (xn, ax, bu)
     }
 
+    /// `(d x_next/dX' v, d x_next/dU' v)` for one RK4 step: the products of `v`
+    /// with the transposes of [`Uuv::rk4_with_jacobians`]'s Jacobians, by
+    /// reverse accumulation through the four stages. It forms `df/dX` at the
+    /// four stage points but none of the chain products, so it costs about half
+    /// of the Jacobians.
+    pub fn rk4_vjp(
+        &self,
+        x: &State,
+        thrust: &Thrust,
+        tau_d: &Wrench,
+        h: f64,
+        v: &State,
+    ) -> (State, Thrust) {
+        let tau = self.thrusters.wrench(thrust) + tau_d;
+        let k1 = self.f_tau(x, &tau);
+        let x2 = x + k1 * (0.5 * h);
+        let k2 = self.f_tau(&x2, &tau);
+        let x3 = x + k2 * (0.5 * h);
+        let k3 = self.f_tau(&x3, &tau);
+        let x4 = x + k3 * h;
+        let w = h / 6.0;
+        // Cotangents of the stage slopes k4..k1 and of the stage points x4..x2.
+        let g4 = v * w;
+        let x4b = self.jacobian_x(&x4).tr_mul(&g4);
+        let g3 = v * (2.0 * w) + x4b * h;
+        let x3b = self.jacobian_x(&x3).tr_mul(&g3);
+        let g2 = v * (2.0 * w) + x3b * (0.5 * h);
+        let x2b = self.jacobian_x(&x2).tr_mul(&g2);
+        let g1 = v * w + x2b * (0.5 * h);
+        let xb = v + x4b + x3b + x2b + self.jacobian_x(x).tr_mul(&g1);
+        let ub = self.b.tr_mul(&(g1 + g2 + g3 + g4));
+        (xb, ub)
+    }
+
     /// Kinetic energy `0.5 nu' M nu` (added mass included).
     pub fn kinetic_energy(&self, x: &State) -> f64 {
         0.5 * (self.m[0] * x[U] * x[U]
@@ -498,6 +532,27 @@ mod tests {
             }
             let (xn, _, _) = m.rk4_with_jacobians(&x, &u, &tau_d, h);
             assert_eq!(xn, m.rk4(&x, &u, &tau_d, h));
+        }
+    }
+
+    /// `rk4_vjp` is the transposed Jacobians' product: against
+    /// `rk4_with_jacobians` at random points and cotangents, to 1e-13 of the
+    /// product's size (the two sum in different orders; a dropped stage or a
+    /// wrong stage weight is off by 1e-3 and more of it).
+    #[test]
+    fn rk4_vjp_equals_the_transposed_jacobians() {
+        let m = Uuv::default();
+        let tau_d = Wrench::new(50.0, -30.0, 20.0, 5.0);
+        let mut seed = 17;
+        for _ in 0..100 {
+            let (x, u) = random_point(&mut seed);
+            let v =
+                State::from_fn(|i, _| (2.0 * rng(&mut seed) - 1.0) * 10f64.powi((i % 4) as i32));
+            let (_, ax, bu) = m.rk4_with_jacobians(&x, &u, &tau_d, 0.01);
+            let (xv, uv) = m.rk4_vjp(&x, &u, &tau_d, 0.01, &v);
+            let (ex, eu) = (ax.tr_mul(&v), bu.tr_mul(&v));
+            assert!((xv - ex).amax() <= 1e-13 * ex.amax(), "{xv} {ex}");
+            assert!((uv - eu).amax() <= 1e-13 * eu.amax(), "{uv} {eu}");
         }
     }
 

@@ -112,6 +112,46 @@ fn riccati_sqp_solve_allocates_nothing() {
     }
 }
 
+/// The adjoint iterations (`nmpc.adjoint_iterations_min_horizon`, on from N = 10) allocate
+/// nothing either: a closed loop at N = 100 on the nominal model from an
+/// offset, where every solve's third iteration keeps the Jacobians.
+#[test]
+fn adjoint_iterations_allocate_nothing() {
+    let plan = DockingPlan::plan(
+        &PlannerSettings::default(),
+        &State::zeros(),
+        &DockMotion::default(),
+    )
+    .unwrap();
+    let uuv = Uuv::default();
+    let settings = NmpcSettings {
+        horizon: 100,
+        ..Default::default()
+    };
+    let mut nmpc = Nmpc::new(settings, uuv.clone()).unwrap();
+    let mut x = plan.reference(2.0);
+    x[0] += 0.02;
+    x[4] -= 0.05;
+    let (mut u, mut adjoint) = (Thrust::zeros(), 0);
+    for tick in 0..30 {
+        let t = 2.0 + 0.01 * tick as f64;
+        for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
+            *r = plan.reference(t + 0.01 * j as f64);
+        }
+        let before = allocated();
+        let info = nmpc.solve(&x, &u, usize::from(tick > 0)).unwrap();
+        let bytes = allocated() - before;
+        if tick > 0 {
+            assert_eq!(bytes, 0, "tick {tick}: {bytes} bytes");
+        }
+        adjoint += info.adjoint_iterations;
+        u = nmpc.planned_thrust()[0];
+        x = uuv.rk4(&x, &u, &Default::default(), 0.01);
+    }
+    // Measured: one per solve.
+    assert!(adjoint >= 25, "{adjoint} adjoint iterations");
+}
+
 /// The whole controller tick allocates nothing: the Case I closed loop on
 /// quantized feedback (the paper's), ETQMPC and periodic MPC, every tick of the
 /// 20 s after the first solve, with the per-solve history off (as in the FMU).

@@ -500,6 +500,69 @@ fn answers_on_the_next_qp(
     })
 }
 
+/// An adjoint iteration's QP (`QpData::jacobians_kept`: the last QP's
+/// matrices, new gradients and bounds) reuses the factorisation of the last
+/// QP's active set where the Newton starts on that set, and its answer is bit
+/// for bit the one a refactorisation gives; where the set changes it
+/// refactors.
+#[test]
+fn a_kept_factorisation_gives_the_refactored_answer() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x1405_7b7e_f767_814f);
+    let (mut compared, mut reused, mut refactored) = (0, 0, 0);
+    for case in 0..300 {
+        let n = 1 + rng.below(50);
+        let kind = [Kind::Mild, Kind::Saturated, Kind::BoundAtOptimum][case % 3];
+        let st = NmpcSettings {
+            qp_active_set: true,
+            ..settings(n)
+        };
+        let d = box_only(random_qp(&mut rng, &st, &model, kind));
+        let (mut kept, mut fresh) = (RiccatiQp::new(&st), RiccatiQp::new(&st));
+        let Some(Answers {
+            e, sa, by_newton, ..
+        }) = answers_on_the_next_qp(&mut kept, &st, &d, None)
+        else {
+            continue;
+        };
+        if !(by_newton && kept.solved_on_thrust_bounds()) {
+            continue;
+        }
+        // The same two QPs for the solver that refactors.
+        let (mut s1, mut s2) = (QpSolution::new(n), QpSolution::new(n));
+        assert!(fresh.solve(&d, &mut s1).solved() && fresh.solve_warm(&e, &mut s2).solved());
+        // The next QP: targets moved by up to 1e-4 (an adjoint step's size), or
+        // in every fourth case by 2 cm, so that the set changes.
+        let mut f = next_sqp_qp(&e, &sa);
+        let size = if case % 4 == 0 { 0.02 } else { 1e-4 };
+        for k in 0..=n {
+            let shift = State::from_fn(|_, _| rng.sym(size));
+            f.q_lin[k] -= f.q_diag[k].component_mul(&shift);
+        }
+        let g = f.clone();
+        f.jacobians_kept = true;
+        let (mut sf, mut sg) = (QpSolution::new(n), QpSolution::new(n));
+        let of = kept.solve_warm(&f, &mut sf);
+        let og = fresh.solve_warm(&g, &mut sg);
+        assert_eq!(of.status, og.status, "case {case}");
+        if !of.solved() {
+            continue;
+        }
+        compared += 1;
+        if of.iterations < og.iterations {
+            reused += 1;
+        } else {
+            refactored += 1;
+        }
+        assert!(
+            sf.du == sg.du && sf.dx == sg.dx && sf.st == sg.st,
+            "case {case} N = {n} {kind:?}: {of:?} against {og:?}"
+        );
+    }
+    eprintln!("{compared} compared: {reused} reused the factorisation, {refactored} refactored");
+    assert!(reused >= 100 && refactored >= 10, "{reused} {refactored}");
+}
+
 /// The active-set Newton (`qp_active_set`) on the next SQP iteration's QP:
 /// where it answers, the answer is as good as Clarabel's (objective and
 /// feasibility, the rules above), and on the QPs where only the thrust box

@@ -7,21 +7,24 @@
 //!     states of a closed loop of our SQP at tight tolerance (kkt 1e-10) on the nominal
 //!     model from a small offset, and that tight solution of every solve (the
 //!     accuracy reference), plus the OCP data the peers need (model, weights, bounds).
-//! etqmpc-bench serve PROBLEM.json... [--qp-solver NAME]
+//! etqmpc-bench serve PROBLEM.json... [--qp-solver NAME] [--adjoint-iterations B]
 //!     JSON lines on stdin: {"n":5,"mode":"sqp"|"rti","start":i,"count":c}; answers one
 //!     line per request with the wall time (Rust Instant around Nmpc::solve), the
 //!     iterations and the plan of each of the solves start..start+c of the replay
 //!     (start = 0 starts a fresh, cold solver; otherwise it warm-starts from its own
 //!     previous plan shifted by one tick).
 //! etqmpc-bench closed-loop [--reps R] [--qp-solver NAME] [--horizon N] [--qp-active-set B]
-//!     [--qp-first-active-set B]
+//!     [--qp-first-active-set B] [--adjoint-iterations B]
 //!     Case I, 20 s: controller CPU seconds per simulated second (thread CPU time around
 //!     each controller tick) for ETQMPC and periodic MPC, quantized and exact feedback,
 //!     the wall time of each solve (median, p99, max), the whole-run time, and the
 //!     reference the peers' closed loop follows; `--horizon` replaces Case I's N,
 //!     `--qp-active-set` its `nmpc.qp_active_set`; `--qp-first-active-set true|false`
 //!     tries the Newton on the first QP at every horizon or at none (its
-//!     `nmpc.qp_first_active_set_min_horizon` 1 or 201; default: from N = 8).
+//!     `nmpc.qp_first_active_set_min_horizon` 1 or 201; default: from N = 8);
+//!     `--adjoint-iterations true|false` (here and in `serve`) takes adjoint
+//!     iterations at every horizon or at none (`nmpc.adjoint_iterations_min_horizon`
+//!     1 or 201; default: from N = 10).
 //! ```
 
 mod cpu;

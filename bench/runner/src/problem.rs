@@ -64,12 +64,17 @@ pub fn cmd_problem(args: &Args) -> Result<(), String> {
     let dt = base.dt;
     let u_max = model.thrusters().u_max();
 
-    // The accuracy reference: our SQP run to a tight tolerance.
+    // The accuracy reference: our SQP run to a tight tolerance, every iteration
+    // on fresh Jacobians (no adjoint iterations, whose accuracy it measures).
     let tight = nmpc_settings(&[
         ("horizon", json!(n)),
         ("kkt_tol", json!(1e-10)),
         ("max_iter", json!(100)),
         ("qp_tol", json!(1e-10)),
+        (
+            "adjoint_iterations_min_horizon",
+            json!(controller::nmpc::MIN_HORIZON_NEVER),
+        ),
     ])?;
     let mut nmpc = Nmpc::new(tight.clone(), model.clone()).map_err(|e| e.to_string())?;
     let refs: Vec<State> = (0..count + n + 1)
@@ -124,7 +129,8 @@ pub fn cmd_problem(args: &Args) -> Result<(), String> {
     doc["t0"] = json!(t0);
     doc["offset"] = json!(OFFSET);
     doc["refs"] = json!(refs.iter().map(vec8).collect::<Vec<_>>());
-    doc["reference_solver"] = json!("ours, kkt_tol 1e-10, qp_tol 1e-10, max_iter 100");
+    doc["reference_solver"] =
+        json!("ours, kkt_tol 1e-10, qp_tol 1e-10, max_iter 100, no adjoint iterations");
     doc["activity"] = json!({
         "terminal_active": term_active, "box_active": box_active,
         "thrust_saturated": sat_active, "reference_unconverged": unconverged,

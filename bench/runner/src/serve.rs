@@ -36,22 +36,36 @@ struct Request {
     count: usize,
 }
 
-/// Settings overrides of a mode; `qp_solver` passes through when given.
-fn mode_settings(n: usize, mode: &str, qp_solver: &Option<String>) -> Result<NmpcSettings, String> {
+/// The options of `serve` that override settings of every mode.
+#[derive(Clone, Default)]
+struct ServeOptions {
+    qp_solver: Option<String>,
+    adjoint_iterations: Option<bool>,
+}
+
+/// Settings overrides of a mode; the options pass through when given.
+fn mode_settings(n: usize, mode: &str, opts: &ServeOptions) -> Result<NmpcSettings, String> {
     let mut o = vec![("horizon", json!(n))];
     match mode {
         "sqp" => {}
         "rti" => o.push(("rti", json!(true))),
         other => return Err(format!("mode must be sqp or rti, got `{other}`")),
     }
-    if let Some(q) = qp_solver {
+    if let Some(q) = &opts.qp_solver {
         o.push(("qp_solver", json!(q)));
+    }
+    if let Some(on) = opts.adjoint_iterations {
+        let from = controller::nmpc::min_horizon_everywhere(on);
+        o.push(("adjoint_iterations_min_horizon", json!(from)));
     }
     nmpc_settings(&o)
 }
 
 pub fn cmd_serve(args: &Args) -> Result<(), String> {
-    let qp_solver = args.string("qp-solver");
+    let opts = ServeOptions {
+        qp_solver: args.string("qp-solver"),
+        adjoint_iterations: args.opt::<bool>("adjoint-iterations")?,
+    };
     let mut replays = HashMap::new();
     for path in &args.positional {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
@@ -59,7 +73,7 @@ pub fn cmd_serve(args: &Args) -> Result<(), String> {
         replays.insert(r.n, r);
     }
     let settings_shown =
-        serde_json::to_value(mode_settings(5, "sqp", &qp_solver)?).map_err(|e| e.to_string())?;
+        serde_json::to_value(mode_settings(5, "sqp", &opts)?).map_err(|e| e.to_string())?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     writeln!(
@@ -75,7 +89,7 @@ pub fn cmd_serve(args: &Args) -> Result<(), String> {
         if line.trim().is_empty() {
             continue;
         }
-        let answer = match serve_one(&line, &replays, &mut solvers, &qp_solver) {
+        let answer = match serve_one(&line, &replays, &mut solvers, &opts) {
             Ok(v) => v,
             Err(e) => json!({ "error": e }),
         };
@@ -89,7 +103,7 @@ fn serve_one(
     line: &str,
     replays: &HashMap<usize, Replay>,
     solvers: &mut HashMap<(usize, String), (Nmpc, usize, Thrust)>,
-    qp_solver: &Option<String>,
+    opts: &ServeOptions,
 ) -> Result<Value, String> {
     let req: Request = serde_json::from_str(line).map_err(|e| format!("request: {e}"))?;
     let replay = replays
@@ -97,7 +111,7 @@ fn serve_one(
         .ok_or_else(|| format!("no problem loaded for N = {}", req.n))?;
     let key = (req.n, req.mode.clone());
     if req.start == 0 || !solvers.contains_key(&key) {
-        let nmpc = Nmpc::new(mode_settings(req.n, &req.mode, qp_solver)?, Uuv::default())
+        let nmpc = Nmpc::new(mode_settings(req.n, &req.mode, opts)?, Uuv::default())
             .map_err(|e| e.to_string())?;
         solvers.insert(key.clone(), (nmpc, 0, Thrust::zeros()));
     }
@@ -226,6 +240,10 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     }
     if let Some(on) = args.opt::<bool>("qp-active-set")? {
         overrides.push(("qp_active_set", json!(on)));
+    }
+    if let Some(on) = args.opt::<bool>("adjoint-iterations")? {
+        let from = controller::nmpc::min_horizon_everywhere(on);
+        overrides.push(("adjoint_iterations_min_horizon", json!(from)));
     }
     if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
         let from = controller::nmpc::min_horizon_everywhere(on);

@@ -62,6 +62,23 @@ pub struct NmpcSettings {
     /// terminal-set slack active the cost is dominated by a norm, and full steps
     /// can cycle between saturated thrust patterns.
     pub line_search: bool,
+    /// From this horizon up, adjoint-based SQP iterations (Riccati solver with
+    /// `qp_active_set` only; default 10; 1..=201: 1 at every horizon, 201 at
+    /// none): from the third iteration on, once the last step changed the cost
+    /// by less than 1e-4 (relative) and the last QP's solution held thrust
+    /// bounds alone (velocity box and terminal cone inactive), the QP keeps the
+    /// last linearisation's Jacobians, and with them the factorisation of its
+    /// active set, while one adjoint sweep corrects its gradient to the NLP's
+    /// exact one at the new guess. The fixed point is the NLP's, so the
+    /// converged answer stays (within 1e-9 of Umax at N = 100); the iteration
+    /// costs the sweep and a Riccati pass instead of the Jacobians and a
+    /// factorisation. Measured on `make bench`'s replay (instructions per
+    /// solve, same iterations either way): -6 % at N = 10, -13 % at 20, -18 %
+    /// at 100; at N = 5, where 2 of its 220 solves take a third iteration, none.
+    /// Case I's closed loop at N = 5 reaches 59 in 725 solves, so it saves
+    /// nothing there, while its 1e-9 differences move the quantized trigger
+    /// decisions (725 solves against 741): off below N = 10.
+    pub adjoint_iterations_min_horizon: usize,
     /// Interior-point tolerance of the QP solver (gap and feasibility) (default 1e-9).
     pub qp_tol: f64,
     /// Iteration cap of the QP solver (default 100).
@@ -138,6 +155,7 @@ impl Default for NmpcSettings {
             kkt_tol: 1e-6,
             max_iter: 10,
             rti: false,
+            adjoint_iterations_min_horizon: 10,
             line_search: true,
             qp_tol: 1e-9,
             qp_max_iter: 100,
@@ -206,6 +224,12 @@ impl NmpcSettings {
             MIN_HORIZON_ALWAYS,
             MIN_HORIZON_NEVER,
         )?;
+        error::int_in_range(
+            "adjoint_iterations_min_horizon",
+            self.adjoint_iterations_min_horizon,
+            MIN_HORIZON_ALWAYS,
+            MIN_HORIZON_NEVER,
+        )?;
         if self.qp_max_iter == 0 {
             return Err(ConfigError::new("qp_max_iter", "must be >= 1, got 0"));
         }
@@ -257,6 +281,12 @@ impl NmpcSettings {
     /// rollout (`law_warm_start_min_horizon`).
     pub fn law_warm_start(&self) -> bool {
         self.horizon >= self.law_warm_start_min_horizon
+    }
+
+    /// Whether the SQP may take adjoint iterations
+    /// (`adjoint_iterations_min_horizon`).
+    pub fn adjoint_iterations(&self) -> bool {
+        self.horizon >= self.adjoint_iterations_min_horizon
     }
 
     /// `V(e) = ||e||_P^2` with the terminal weight (the dual-mode switch uses it too).
@@ -313,6 +343,13 @@ mod tests {
             ..Default::default()
         }
         .law_warm_start());
+        // The adjoint iterations: off at the default N = 5, on from N = 10.
+        assert!(!s.adjoint_iterations());
+        assert!(NmpcSettings {
+            horizon: 10,
+            ..Default::default()
+        }
+        .adjoint_iterations());
     }
 
     #[test]
@@ -330,12 +367,15 @@ mod tests {
         assert_eq!(bad(|s| s.s[2] = 1e-3), "s[2]");
         // Every `*_min_horizon` setting, just outside [ALWAYS, NEVER] on both sides.
         type Field = fn(&mut NmpcSettings) -> &mut usize;
-        let min_horizons: [(&str, Field); 2] = [
+        let min_horizons: [(&str, Field); 3] = [
             ("qp_first_active_set_min_horizon", |s| {
                 &mut s.qp_first_active_set_min_horizon
             }),
             ("law_warm_start_min_horizon", |s| {
                 &mut s.law_warm_start_min_horizon
+            }),
+            ("adjoint_iterations_min_horizon", |s| {
+                &mut s.adjoint_iterations_min_horizon
             }),
         ];
         for (field, value) in min_horizons {

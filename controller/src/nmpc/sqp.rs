@@ -60,7 +60,16 @@ pub struct SolveInfo {
     pub qp_crossover: u32,
     /// Whether the SQP started from the law's rollout ([`Nmpc::solve_from_law`]).
     pub law_guess: bool,
+    /// Of `iterations`, those that kept the Jacobians
+    /// ([`NmpcSettings::adjoint_iterations_min_horizon`]).
+    pub adjoint_iterations: usize,
 }
+
+/// Largest relative cost change of the last step after which the next
+/// iteration may keep the Jacobians. The kept ones are that step away from the
+/// guess, and their error slows the iteration in proportion: at N = 100 the
+/// second step changes the cost by about 7e-6, the first by about 0.4.
+const ADJOINT_MAX_CHANGE: f64 = 1e-4;
 
 /// The QP solver(s) behind the SQP.
 enum QpBackend {
@@ -170,6 +179,7 @@ impl Nmpc {
                 defects: &self.defects,
                 u_prev: &zero,
                 u_max,
+                jacobians_kept: false,
             },
         );
         let clarabel = match &mut self.qp {
@@ -388,8 +398,17 @@ impl Nmpc {
         };
         let mut info = SolveInfo::default();
         let mut converged = false;
-        for _ in 0..max_iter {
-            self.linearize();
+        let mut last_change = f64::INFINITY;
+        // The NLP cost of the guess: after the first step, the last step's end.
+        let mut cost_before = f64::NAN;
+        for it in 0..max_iter {
+            let keep =
+                it >= 2 && last_change <= ADJOINT_MAX_CHANGE && self.adjoint_iteration_applies();
+            if keep {
+                self.refresh_errors();
+            } else {
+                self.linearize();
+            }
             self.data.fill(
                 &self.settings,
                 &Linearization {
@@ -402,8 +421,13 @@ impl Nmpc {
                     defects: &self.defects,
                     u_prev,
                     u_max,
+                    jacobians_kept: keep,
                 },
             );
+            if keep {
+                self.correct_gradient();
+                info.adjoint_iterations += 1;
+            }
             let outcome = self.solve_qp(&mut info);
             info.iterations += 1;
             info.qp_iterations += outcome.iterations;
@@ -422,16 +446,20 @@ impl Nmpc {
                 .iter()
                 .flatten()
                 .fold(0.0_f64, |m, v| m.max(v.abs()));
-            let cost_before = self.cost(&self.xs, &self.us, u_prev);
+            if it == 0 {
+                cost_before = self.cost(&self.xs, &self.us, u_prev);
+            }
             info.terminal_slack = self.step.st.max(0.0);
             info.box_slack = self.step.max_box_slack();
-            if self.settings.line_search {
-                self.line_search(x0, u_prev, cost_before);
+            let cost_after = if self.settings.line_search {
+                self.line_search(x0, u_prev, cost_before)
             } else {
                 self.apply_step(1.0);
-            }
-            let cost_after = self.cost(&self.xs, &self.us, u_prev);
-            let measure = defect.max((cost_after - cost_before).abs() / cost_before.max(1.0));
+                self.cost(&self.xs, &self.us, u_prev)
+            };
+            last_change = (cost_after - cost_before).abs() / cost_before.max(1.0);
+            cost_before = cost_after;
+            let measure = defect.max(last_change);
             info.kkt = measure;
             if measure <= self.settings.kkt_tol {
                 converged = true;
@@ -476,6 +504,51 @@ impl Nmpc {
         }
     }
 
+    /// Whether the next iteration may keep the Jacobians (see
+    /// [`NmpcSettings::adjoint_iterations_min_horizon`]): the guess is a rollout (the line
+    /// search's, so its defects are zero), and the Riccati solver's last QP
+    /// ended on a set holding thrust bounds alone, whose factorisation it
+    /// keeps. A held state row would see the kept Jacobians in its own
+    /// gradient, which the correction below does not reach.
+    fn adjoint_iteration_applies(&self) -> bool {
+        let held_thrusts_only = match &self.qp {
+            QpBackend::Riccati { riccati, .. } => riccati.solved_on_thrust_bounds(),
+            QpBackend::Clarabel(_) => false,
+        };
+        self.settings.adjoint_iterations() && self.settings.line_search && held_thrusts_only
+    }
+
+    /// The tracking errors at the guess, and its defects, zero (a rollout):
+    /// the part of [`Nmpc::linearize`] that an adjoint iteration needs.
+    fn refresh_errors(&mut self) {
+        for (e, (r, x)) in self.errors.iter_mut().zip(self.refs.iter().zip(&self.xs)) {
+            *e = state_difference(r, x);
+        }
+        self.defects.iter_mut().for_each(|d| *d = State::zeros());
+    }
+
+    /// The adjoint iteration's gradient. With the kept `a`, `b` the QP's reduced
+    /// gradient at a zero step is `r_k + B_k' mu_{k+1}`, its costates swept
+    /// back through the kept Jacobians (`mu_N = q_N`, `mu_k = q_k + A_k' mu_{k+1}`;
+    /// zero defects and `dx_0` make every state step zero there). The NLP's is
+    /// the same with the Jacobians at the guess, swept by [`Uuv::rk4_vjp`]. The
+    /// difference is added to `r_lin`, so a zero step solves the QP exactly
+    /// where the guess solves the NLP.
+    fn correct_gradient(&mut self) {
+        let n = self.settings.horizon;
+        let (dt, zero) = (self.settings.dt, Wrench::zeros());
+        let mut exact = self.data.q_lin[n];
+        let mut kept = exact;
+        for k in (0..n).rev() {
+            let (ax, bu) = self
+                .model
+                .rk4_vjp(&self.xs[k], &self.us[k], &zero, dt, &exact);
+            self.data.r_lin[k] += bu - self.b[k].tr_mul(&kept);
+            exact = self.data.q_lin[k] + ax;
+            kept = self.data.q_lin[k] + self.a[k].tr_mul(&kept);
+        }
+    }
+
     fn apply_step(&mut self, alpha: f64) {
         for (x, d) in self.xs.iter_mut().zip(&self.step.dx) {
             *x += d * alpha;
@@ -492,9 +565,10 @@ impl Nmpc {
     /// accepted wherever the model is accurate; an l1 merit on the defects would
     /// reject it near the solution (the Maratos effect) and crawl. Falls back to
     /// the smallest step if no trial decreases the cost (the QP's own accuracy).
-    fn line_search(&mut self, x0: &State, u_prev: &Thrust, cost_before: f64) {
+    /// Returns the cost of the step taken.
+    fn line_search(&mut self, x0: &State, u_prev: &Thrust, cost_before: f64) -> f64 {
         let u_max = self.model.thrusters().u_max();
-        let mut alpha = 1.0;
+        let (mut alpha, mut trial) = (1.0, f64::NAN);
         for attempt in 0..8 {
             for k in 0..self.us.len() {
                 self.trial_us[k] =
@@ -507,7 +581,7 @@ impl Nmpc {
                 &self.trial_us,
                 &mut self.trial_xs,
             );
-            let trial = self.cost(&self.trial_xs, &self.trial_us, u_prev);
+            trial = self.cost(&self.trial_xs, &self.trial_us, u_prev);
             if trial <= cost_before || attempt == 7 {
                 break;
             }
@@ -515,6 +589,7 @@ impl Nmpc {
         }
         self.us.copy_from_slice(&self.trial_us);
         self.xs.copy_from_slice(&self.trial_xs);
+        trial
     }
 
     /// The objective of the softened NLP for a state/thrust sequence against the

@@ -29,6 +29,9 @@ pub(crate) struct Params {
     /// `nmpc.law_warm_start_min_horizon`: from this horizon up, a solve whose
     /// plan has run out may start from the local law's rollout.
     pub(crate) law_warm_start_min_horizon: i32,
+    /// `nmpc.adjoint_iterations_min_horizon`: from this horizon up, the SQP
+    /// may take adjoint iterations.
+    pub(crate) adjoint_iterations_min_horizon: i32,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -130,6 +133,7 @@ impl Default for Params {
             qp_active_set: s.nmpc.qp_active_set,
             qp_first_active_set_min_horizon: s.nmpc.qp_first_active_set_min_horizon as i32,
             law_warm_start_min_horizon: s.nmpc.law_warm_start_min_horizon as i32,
+            adjoint_iterations_min_horizon: s.nmpc.adjoint_iterations_min_horizon as i32,
         }
     }
 }
@@ -177,6 +181,10 @@ pub(crate) fn fmu_name(field: &str) -> String {
         (
             "nmpc.law_warm_start_min_horizon",
             "parameter `nmpc.lawWarmStartMinHorizon`",
+        ),
+        (
+            "nmpc.adjoint_iterations_min_horizon",
+            "parameter `nmpc.adjointIterationsMinHorizon`",
         ),
         ("link.bandwidth", "parameter `link.bandwidth`"),
         ("dock.u", "input `hov.u`"),
@@ -226,6 +234,10 @@ impl Params {
             self.law_warm_start_min_horizon,
             "nmpc.lawWarmStartMinHorizon",
         )?;
+        let adjoint_min_horizon = min_horizon(
+            self.adjoint_iterations_min_horizon,
+            "nmpc.adjointIterationsMinHorizon",
+        )?;
         let mut s = ControllerSettings::default();
         s.nmpc.dt = self.ts;
         s.nmpc.horizon = self.n as usize;
@@ -238,6 +250,7 @@ impl Params {
         s.nmpc.qp_active_set = self.qp_active_set;
         s.nmpc.qp_first_active_set_min_horizon = first_qp_min_horizon;
         s.nmpc.law_warm_start_min_horizon = law_min_horizon;
+        s.nmpc.adjoint_iterations_min_horizon = adjoint_min_horizon;
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))
@@ -252,7 +265,7 @@ mod tests {
 
     #[test]
     fn invalid_parameters_name_the_fmu_parameter() {
-        let cases: [(Breaker, &str); 12] = [
+        let cases: [(Breaker, &str); 14] = [
             (|p| p.sigma = 0.0, "`sigma`"),
             (|p| p.n = 0, "`N`"),
             (|p| p.ts = -0.01, "`Ts`"),
@@ -276,6 +289,14 @@ mod tests {
             (
                 |p| p.law_warm_start_min_horizon = 0,
                 "`nmpc.lawWarmStartMinHorizon`",
+            ),
+            (
+                |p| p.adjoint_iterations_min_horizon = -1,
+                "`nmpc.adjointIterationsMinHorizon`",
+            ),
+            (
+                |p| p.adjoint_iterations_min_horizon = 202,
+                "`nmpc.adjointIterationsMinHorizon`",
             ),
         ];
         for (break_it, name) in cases {

@@ -552,6 +552,16 @@ fn the_law_warm_start_parameter_equals_the_scenario_runners() {
     });
 }
 
+#[test]
+fn the_adjoint_iterations_parameter_equals_the_scenario_runners() {
+    // Off at Case I's N = 5 by default (from N = 10); switched on for every N here.
+    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
+    assert!(!nmpc.adjoint_iterations());
+    min_horizon_parameter_at_always("nmpc.adjointIterationsMinHorizon", |n| {
+        &mut n.adjoint_iterations_min_horizon
+    });
+}
+
 /// A `*MinHorizon` parameter at `MIN_HORIZON_ALWAYS` (its feature on at every
 /// N) against the scenario runner with the setting `field` alike
 /// ([`parameter_equals_the_scenario_runners`]).

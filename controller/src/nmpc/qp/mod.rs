@@ -54,6 +54,10 @@ pub struct Linearization<'a> {
     pub u_prev: &'a Thrust,
     /// Thruster bound, N.
     pub u_max: f64,
+    /// Whether `a` and `b` are the last fill's, unchanged (the SQP's adjoint
+    /// iteration keeps its Jacobians): they are then not copied again, and
+    /// [`QpData::jacobians_kept`] says so to the solver.
+    pub jacobians_kept: bool,
 }
 
 /// The stage-structured QP (see the module docs); every vector is sized for the
@@ -92,6 +96,10 @@ pub struct QpData {
     /// Typical magnitude of a thrust step (N); the Riccati solver works in thrust
     /// divided by it so that newtons and metres are of one size.
     pub u_scale: f64,
+    /// Whether `a`, `b` (and so, the weights being constant, every matrix of the
+    /// QP) hold the same values as in the last QP filled: a solver may then
+    /// reuse a factorisation it made of them.
+    pub jacobians_kept: bool,
 }
 
 impl QpData {
@@ -129,6 +137,7 @@ impl QpData {
             term_l1: st.terminal_slack_linear,
             term_l2: st.terminal_slack_quadratic,
             u_scale: 1.0,
+            jacobians_kept: false,
         }
     }
 
@@ -143,8 +152,10 @@ impl QpData {
             self.q_lin[k] = -w.component_mul(&lin.errors[k]);
         }
         for k in 0..n {
-            self.a[k] = lin.a[k];
-            self.b[k] = lin.b[k];
+            if !lin.jacobians_kept {
+                self.a[k] = lin.a[k];
+                self.b[k] = lin.b[k];
+            }
             self.c[k] = lin.defects[k];
             let mut g = self.r_diag[k].component_mul(&lin.us[k]);
             for i in 0..6 {
@@ -173,6 +184,7 @@ impl QpData {
             }
         }
         self.term_center = lin.errors[n];
+        self.jacobians_kept = lin.jacobians_kept;
     }
 
     /// Whether every number in the data is finite and every bound pair ordered.

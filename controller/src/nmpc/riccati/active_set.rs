@@ -266,7 +266,17 @@ impl RiccatiCache {
             self.p_vec[n] = gn;
             std::mem::swap(&mut self.b, &mut set.b_free);
             std::mem::swap(&mut self.mask_b, &mut set.mask_b_free);
-            let ok = self.factor(d);
+            // The matrices unchanged since this set's last factorisation (cone
+            // inactive, so `P_N` is the weight's): the factors are still those.
+            let reuse = d.jacobians_kept
+                && set.cone == Cone::Inactive
+                && self.factored_on_set
+                && self.factored_held == set.thrust;
+            let ok = reuse || self.factor(d);
+            if ok && !reuse && set.cone == Cone::Inactive {
+                self.factored_on_set = true;
+                self.factored_held.copy_from_slice(&set.thrust);
+            }
             if ok {
                 self.riccati_pass(d);
                 if let Some((g, gap)) = boundary {
@@ -275,7 +285,7 @@ impl RiccatiCache {
             }
             std::mem::swap(&mut self.b, &mut set.b_free);
             std::mem::swap(&mut self.mask_b, &mut set.mask_b_free);
-            *f += 1;
+            *f += u32::from(!reuse);
             if !ok {
                 return None;
             }

@@ -154,6 +154,12 @@ pub struct RiccatiCache {
     /// Scales of the data for the relative stopping tests.
     pub norm_h: f64,
     pub norm_q: f64,
+    /// Whether the factors above are the active-set Newton's, on the thrusts
+    /// held in `factored_held` with the cone inactive: with the same matrices
+    /// (`QpData::jacobians_kept`) they are what `factor` would compute again.
+    /// `factor` clears it; the Newton sets it.
+    pub factored_on_set: bool,
+    pub factored_held: Vec<[i8; 6]>,
 }
 
 impl RiccatiCache {
@@ -194,6 +200,8 @@ impl RiccatiCache {
             mask_b: vec![[u8::MAX; 6]; n],
             norm_h: 1.0,
             norm_q: 1.0,
+            factored_on_set: false,
+            factored_held: vec![[0; 6]; n],
         }
     }
 }

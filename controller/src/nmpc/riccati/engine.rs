@@ -236,6 +236,7 @@ impl RiccatiCache {
     /// lower triangle is stored (the Cholesky factor reads no more), and the
     /// cost-to-go is formed transposed (it is symmetrised).
     pub fn factor(&mut self, d: &QpData) -> bool {
+        self.factored_on_set = false;
         for k in (0..self.n).rev() {
             let p = &self.p_mat[k + 1];
             let (a, b) = (&d.a[k], &self.b[k]);

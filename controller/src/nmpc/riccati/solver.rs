@@ -2,7 +2,7 @@
 //! without the homogeneous embedding: with the slacks every QP is feasible),
 //! with an iteration cap and checks for non-finite numbers and stalls.
 
-use super::active_set::ActiveSet;
+use super::active_set::{ActiveSet, Cone};
 use super::cache::{Point, RiccatiCache};
 use super::engine::Rhs;
 use super::sparse;
@@ -86,6 +86,13 @@ impl RiccatiQp {
     }
 
     /// QPs solved by the active-set Newton since construction.
+    /// Whether the last solve ended on an active set that holds thrust bounds
+    /// alone (the Newton's, verified, or the QP without inequalities): the
+    /// velocity box and the terminal cone inactive at its solution.
+    pub fn solved_on_thrust_bounds(&self) -> bool {
+        self.set.ready && self.set.cone == Cone::Inactive
+    }
+
     pub fn active_set_solves(&self) -> u64 {
         self.active_set_solves
     }
@@ -371,9 +378,12 @@ impl RiccatiQp {
             .max(d.term_scale.component_mul(&d.term_center).amax());
         let mut nq = d.box_l1.max(d.term_l1);
         for k in 0..c.n {
-            c.b[k] = d.b[k] * s;
-            c.mask_a[k] = sparse::column_masks(&d.a[k]);
-            c.mask_b[k] = sparse::column_masks(&c.b[k]);
+            // Kept Jacobians (and `u_scale`, a constant of the SQP): as loaded.
+            if !d.jacobians_kept {
+                c.b[k] = d.b[k] * s;
+                c.mask_a[k] = sparse::column_masks(&d.a[k]);
+                c.mask_b[k] = sparse::column_masks(&c.b[k]);
+            }
             c.r_diag[k] = d.r_diag[k] * (s * s);
             c.r_lin[k] = d.r_lin[k] * s;
             c.u_lb[k] = d.u_lb[k] / s;

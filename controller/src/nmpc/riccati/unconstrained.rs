@@ -22,6 +22,9 @@ impl RiccatiCache {
         if !self.factor(d) {
             return false;
         }
+        // The active-set Newton's factorisation on the empty set, too.
+        self.factored_on_set = true;
+        self.factored_held.iter_mut().for_each(|h| *h = [0; 6]);
         // Gradients and dynamics residuals at the zero point (x_0 = dx0 fixed).
         self.g_u.copy_from_slice(&self.r_lin);
         self.g_x.copy_from_slice(&d.q_lin);
