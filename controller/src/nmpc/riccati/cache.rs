@@ -157,7 +157,8 @@ pub struct RiccatiCache {
     /// Whether the factors above are the active-set Newton's, on the thrusts
     /// held in `factored_held` with the cone inactive: with the same matrices
     /// (`QpData::jacobians_kept`) they are what `factor` would compute again.
-    /// `factor` clears it; the Newton sets it.
+    /// `factor` clears it; the Newton and the QP without inequalities (the
+    /// Newton's empty set) set it.
     pub factored_on_set: bool,
     pub factored_held: Vec<[i8; 6]>,
 }

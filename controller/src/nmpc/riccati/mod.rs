@@ -27,6 +27,11 @@
 //!   iterate suggests and starting from that iterate (the crossover); the
 //!   Newton's answer, verified, is the exact solution on that face, and where
 //!   it does not verify the interior point goes on from where it was.
+//! - Where the data says its matrices are the last QP's (`QpData::jacobians_kept`,
+//!   the SQP's adjoint iterations), a Newton that starts on the last solution's
+//!   set with the cone inactive reuses that set's factorisation: bit for bit
+//!   what refactoring gives, as the factors are a function of the matrices and
+//!   the set alone.
 //! - The factorisation's products with `A_k` and `B_k` skip their exact zeros
 //!   (heave decoupled, nothing depends on the position: 38 of 64 and 20 of 48)
 //!   and give bit for bit the dense products' numbers (`sparse`).
