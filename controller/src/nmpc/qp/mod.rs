@@ -189,33 +189,45 @@ impl QpData {
 
     /// Whether every number in the data is finite and every bound pair ordered.
     pub fn is_valid(&self) -> bool {
-        let fin = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        let stages = (0..self.n).all(|k| {
-            fin(self.a[k].as_slice())
-                && fin(self.b[k].as_slice())
-                && fin(self.c[k].as_slice())
-                && fin(self.r_diag[k].as_slice())
-                && fin(self.r_lin[k].as_slice())
-                && (0..6).all(|i| self.u_lb[k][i] < self.u_ub[k][i])
-                && (0..4).all(|c| self.v_lb[k][c] <= self.v_ub[k][c])
-        });
-        let states =
-            (0..=self.n).all(|k| fin(self.q_diag[k].as_slice()) && fin(self.q_lin[k].as_slice()));
-        stages
-            && states
-            && fin(self.dx0.as_slice())
-            && fin(self.term_scale.as_slice())
-            && fin(self.term_center.as_slice())
-            && [
+        // Folds with `&`, not `&&` or `all`: without the early exits the
+        // compiler vectorises them. This runs once per QP over every entry,
+        // about 170 per stage: with the early exits it was about 8 % of the
+        // N = 100 replay's instructions, now 2 % (callgrind).
+        fn finite(v: &[f64]) -> bool {
+            v.iter().fold(true, |ok, x| ok & x.is_finite())
+        }
+        fn all_finite<T: AsRef<[f64]>>(v: &[T]) -> bool {
+            v.iter().fold(true, |ok, m| ok & finite(m.as_ref()))
+        }
+        fn below<T: AsRef<[f64]>>(lo: &[T], hi: &[T], strict: bool) -> bool {
+            lo.iter().zip(hi).fold(true, |ok, (l, h)| {
+                let (l, h) = (l.as_ref(), h.as_ref());
+                ok & l
+                    .iter()
+                    .zip(h)
+                    .fold(true, |o, (a, b)| o & if strict { a < b } else { a <= b })
+            })
+        }
+        all_finite(&self.a)
+            & all_finite(&self.b)
+            & all_finite(&self.c)
+            & all_finite(&self.r_diag)
+            & all_finite(&self.r_lin)
+            & below(&self.u_lb, &self.u_ub, true)
+            & below(&self.v_lb, &self.v_ub, false)
+            & all_finite(&self.q_diag)
+            & all_finite(&self.q_lin)
+            & finite(self.dx0.as_slice())
+            & finite(self.term_scale.as_slice())
+            & finite(self.term_center.as_slice())
+            & finite(&[
                 self.term_radius,
                 self.term_l1,
                 self.term_l2,
                 self.box_l1,
                 self.box_l2,
                 self.u_scale,
-            ]
-            .iter()
-            .all(|v| v.is_finite())
+            ])
     }
 
     /// The terminal set's scaled error `e = W (c - dx_N)` at a terminal state
