@@ -95,6 +95,13 @@ pub fn nmpc_settings(
     with_overrides(&controller::nmpc::NmpcSettings::default(), overrides)
 }
 
+/// The override that switches a `*_min_horizon` feature of the NMPC on at every
+/// horizon (`on`) or at none.
+pub fn everywhere(field: &'static str, on: bool) -> (&'static str, serde_json::Value) {
+    let from = controller::nmpc::min_horizon_everywhere(on);
+    (field, serde_json::json!(from))
+}
+
 /// `base` with `overrides` applied by field name (see [`nmpc_settings`]).
 pub fn with_overrides(
     base: &controller::nmpc::NmpcSettings,

@@ -1,6 +1,6 @@
 //! The replay problem of one horizon: identical data for every tool.
 
-use crate::{nmpc_settings, Args};
+use crate::{everywhere, nmpc_settings, Args};
 use controller::frames::state_difference;
 use controller::model::State;
 use controller::nmpc::Nmpc;
@@ -71,10 +71,7 @@ pub fn cmd_problem(args: &Args) -> Result<(), String> {
         ("kkt_tol", json!(1e-10)),
         ("max_iter", json!(100)),
         ("qp_tol", json!(1e-10)),
-        (
-            "adjoint_iterations_min_horizon",
-            json!(controller::nmpc::MIN_HORIZON_NEVER),
-        ),
+        everywhere("adjoint_iterations_min_horizon", false),
     ])?;
     let mut nmpc = Nmpc::new(tight.clone(), model.clone()).map_err(|e| e.to_string())?;
     let refs: Vec<State> = (0..count + n + 1)

@@ -1,7 +1,7 @@
 //! The solve server (interleaved blocks of the replay) and the closed-loop CPU run.
 
 use crate::cpu::thread_cpu_s;
-use crate::{nmpc_settings, with_overrides, Args};
+use crate::{everywhere, nmpc_settings, with_overrides, Args};
 use controller::docking::{ControllerKind, DockingController};
 use controller::metrics::Spread;
 use controller::model::State;
@@ -37,7 +37,6 @@ struct Request {
 }
 
 /// The options of `serve` that override settings of every mode.
-#[derive(Clone, Default)]
 struct ServeOptions {
     qp_solver: Option<String>,
     adjoint_iterations: Option<bool>,
@@ -55,8 +54,7 @@ fn mode_settings(n: usize, mode: &str, opts: &ServeOptions) -> Result<NmpcSettin
         o.push(("qp_solver", json!(q)));
     }
     if let Some(on) = opts.adjoint_iterations {
-        let from = controller::nmpc::min_horizon_everywhere(on);
-        o.push(("adjoint_iterations_min_horizon", json!(from)));
+        o.push(everywhere("adjoint_iterations_min_horizon", on));
     }
     nmpc_settings(&o)
 }
@@ -242,12 +240,10 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
         overrides.push(("qp_active_set", json!(on)));
     }
     if let Some(on) = args.opt::<bool>("adjoint-iterations")? {
-        let from = controller::nmpc::min_horizon_everywhere(on);
-        overrides.push(("adjoint_iterations_min_horizon", json!(from)));
+        overrides.push(everywhere("adjoint_iterations_min_horizon", on));
     }
     if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
-        let from = controller::nmpc::min_horizon_everywhere(on);
-        overrides.push(("qp_first_active_set_min_horizon", json!(from)));
+        overrides.push(everywhere("qp_first_active_set_min_horizon", on));
     }
     if let Some(n) = args.opt::<usize>("horizon")? {
         overrides.push(("horizon", json!(n)));

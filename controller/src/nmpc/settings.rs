@@ -62,13 +62,13 @@ pub struct NmpcSettings {
     /// terminal-set slack active the cost is dominated by a norm, and full steps
     /// can cycle between saturated thrust patterns.
     pub line_search: bool,
-    /// From this horizon up, adjoint-based SQP iterations (Riccati solver with
-    /// `qp_active_set` only; default 10; 1..=201: 1 at every horizon, 201 at
-    /// none): from the third iteration on, once the last step changed the cost
+    /// From this horizon up, adjoint-based SQP iterations (Riccati solver
+    /// only; default 10; 1..=201: 1 at every horizon, 201 at none): from the third iteration on, once the last step changed the cost
     /// by less than 1e-4 (relative) and the last QP's solution held thrust
     /// bounds alone (velocity box and terminal cone inactive), the QP keeps the
     /// last linearisation's Jacobians, and with them the factorisation of its
-    /// active set, while one adjoint sweep corrects its gradient to the NLP's
+    /// active set (the factorisation only where the active-set Newton,
+    /// `qp_active_set`, solves it), while one adjoint sweep corrects its gradient to the NLP's
     /// exact one at the new guess. The fixed point is the NLP's, so the
     /// converged answer stays (within 1e-9 of Umax at N = 100); the iteration
     /// costs the sweep and a Riccati pass instead of the Jacobians and a
@@ -155,8 +155,8 @@ impl Default for NmpcSettings {
             kkt_tol: 1e-6,
             max_iter: 10,
             rti: false,
-            adjoint_iterations_min_horizon: 10,
             line_search: true,
+            adjoint_iterations_min_horizon: 10,
             qp_tol: 1e-9,
             qp_max_iter: 100,
             qp_static_regularization: 1e-13,

@@ -499,8 +499,13 @@ impl Nmpc {
             self.b[k] = b;
             self.defects[k] = f - self.xs[k + 1];
         }
-        for k in 0..=n {
-            self.errors[k] = state_difference(&self.refs[k], &self.xs[k]);
+        self.update_errors();
+    }
+
+    /// The wrapped tracking errors `X_d,k - X_k` at the guess.
+    fn update_errors(&mut self) {
+        for (e, (r, x)) in self.errors.iter_mut().zip(self.refs.iter().zip(&self.xs)) {
+            *e = state_difference(r, x);
         }
     }
 
@@ -518,12 +523,10 @@ impl Nmpc {
         self.settings.adjoint_iterations() && self.settings.line_search && held_thrusts_only
     }
 
-    /// The tracking errors at the guess, and its defects, zero (a rollout):
-    /// the part of [`Nmpc::linearize`] that an adjoint iteration needs.
+    /// The part of [`Nmpc::linearize`] that an adjoint iteration needs: the
+    /// tracking errors, and the defects, zero on a rollout.
     fn refresh_errors(&mut self) {
-        for (e, (r, x)) in self.errors.iter_mut().zip(self.refs.iter().zip(&self.xs)) {
-            *e = state_difference(r, x);
-        }
+        self.update_errors();
         self.defects.iter_mut().for_each(|d| *d = State::zeros());
     }
 

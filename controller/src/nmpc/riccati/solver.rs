@@ -85,7 +85,6 @@ impl RiccatiQp {
         }
     }
 
-    /// QPs solved by the active-set Newton since construction.
     /// Whether the last solve ended on an active set that holds thrust bounds
     /// alone (the Newton's, verified, or the QP without inequalities): the
     /// velocity box and the terminal cone inactive at its solution.
@@ -93,6 +92,7 @@ impl RiccatiQp {
         self.set.ready && self.set.cone == Cone::Inactive
     }
 
+    /// QPs solved by the active-set Newton since construction.
     pub fn active_set_solves(&self) -> u64 {
         self.active_set_solves
     }
