@@ -49,11 +49,8 @@ fn setup(n: usize, rti: bool) -> (Nmpc, State) {
         rti,
         ..Default::default()
     };
-    let dt = settings.dt;
     let mut nmpc = Nmpc::new(settings, Uuv::default()).expect("valid settings");
-    for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
-        *r = plan.reference(2.0 + j as f64 * dt);
-    }
+    nmpc.sample_references(2.0, |s| plan.reference(s));
     let x0 = plan.reference(2.0) + State::from_element(2e-3);
     // Converge once so that the warm start below is a realistic one.
     nmpc.solve(&x0, &Thrust::zeros(), 0).expect("solves");

@@ -35,9 +35,7 @@ fn sqp_times(
     let (mut its, mut qp_its) = (0usize, 0u64);
     for tick in 0..ticks {
         let t = 2.0 + 0.01 * tick as f64;
-        for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
-            *r = plan.reference(t + 0.01 * j as f64);
-        }
+        nmpc.sample_references(t, |s| plan.reference(s));
         let t0 = Instant::now();
         let info = nmpc.solve(&x, &u, 1).unwrap();
         its += info.iterations;

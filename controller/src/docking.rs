@@ -374,10 +374,8 @@ impl DockingController {
             if self.history {
                 self.stats.triggers.push((self.tick, cause));
             }
-            let dt = self.dt();
-            for (j, r) in self.nmpc.references_mut().iter_mut().enumerate() {
-                *r = self.plan.reference(t + j as f64 * dt);
-            }
+            let plan = &self.plan;
+            self.nmpc.sample_references(t, |s| plan.reference(s));
             let shift = self.trigger.elapsed();
             let started = Instant::now();
             let result = match self.solver_faults.take() {

@@ -3,11 +3,13 @@
 //! with and without the active-set Newton, and around every tick of the
 //! controller in the Case I closed loop.
 
+mod common;
+
+use common::case_one_plan;
 use controller::docking::{ControllerKind, DockingController};
 use controller::nmpc::{
     min_horizon_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
 };
-use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::Scenario;
 use controller::{State, Thrust, Uuv};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -43,12 +45,7 @@ fn allocated() -> usize {
 
 #[test]
 fn riccati_sqp_solve_allocates_nothing() {
-    let plan = DockingPlan::plan(
-        &PlannerSettings::default(),
-        &State::zeros(),
-        &DockMotion::default(),
-    )
-    .unwrap();
+    let plan = case_one_plan();
     // (horizon, RTI, qp_active_set, qp_first_active_set)
     let cases = [
         (5, false, false, false),
@@ -79,9 +76,7 @@ fn riccati_sqp_solve_allocates_nothing() {
             let mut x = plan.reference(t);
             x[0] += 0.02;
             x[4] -= 0.05;
-            for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
-                *r = plan.reference(t + 0.01 * j as f64);
-            }
+            nmpc.sample_references(t, |s| plan.reference(s));
             let before = allocated();
             let info = nmpc.solve(&x, &u, 1).unwrap();
             let bytes = allocated() - before;
@@ -117,12 +112,7 @@ fn riccati_sqp_solve_allocates_nothing() {
 /// offset, where every solve's third iteration keeps the Jacobians.
 #[test]
 fn adjoint_iterations_allocate_nothing() {
-    let plan = DockingPlan::plan(
-        &PlannerSettings::default(),
-        &State::zeros(),
-        &DockMotion::default(),
-    )
-    .unwrap();
+    let plan = case_one_plan();
     let uuv = Uuv::default();
     let settings = NmpcSettings {
         horizon: 100,
@@ -135,9 +125,7 @@ fn adjoint_iterations_allocate_nothing() {
     let (mut u, mut adjoint) = (Thrust::zeros(), 0);
     for tick in 0..30 {
         let t = 2.0 + 0.01 * tick as f64;
-        for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
-            *r = plan.reference(t + 0.01 * j as f64);
-        }
+        nmpc.sample_references(t, |s| plan.reference(s));
         let before = allocated();
         let info = nmpc.solve(&x, &u, usize::from(tick > 0)).unwrap();
         let bytes = allocated() - before;

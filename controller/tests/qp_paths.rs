@@ -1,11 +1,13 @@
 //! The Riccati and the Clarabel QP paths in closed loop (issue #6): the same
 //! Case I result, and the same SQP solutions at a fixed sequence of states.
 
+mod common;
+
+use common::case_one_plan;
 use controller::docking::ControllerKind;
 use controller::nmpc::{
     min_horizon_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
 };
-use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
 use controller::scenario::{Run, Scenario};
 use controller::{State, Thrust, Uuv};
 
@@ -18,16 +20,6 @@ fn run_with(kind: ControllerKind, exact: bool, solver: QpSolverKind, active_set:
     s.controller.nmpc.qp_solver = solver;
     s.controller.nmpc.qp_active_set = active_set;
     s.run(kind, exact).unwrap()
-}
-
-/// Case I's docking reference (the UUV from rest at the origin).
-fn case_one_plan() -> DockingPlan {
-    DockingPlan::plan(
-        &PlannerSettings::default(),
-        &State::zeros(),
-        &DockMotion::default(),
-    )
-    .unwrap()
 }
 
 fn final_state(r: &Run) -> State {
@@ -61,9 +53,7 @@ fn same_sqp_solutions_at_fixed_states() {
             *v += 0.01 * ((i * 8 + j) as f64 * 0.7).sin();
         }
         for nm in [&mut a, &mut b] {
-            for (j, r) in nm.references_mut().iter_mut().enumerate() {
-                *r = plan.reference(t + 0.01 * j as f64);
-            }
+            nm.sample_references(t, |s| plan.reference(s));
             nm.reset();
         }
         let ia = a.solve(&x, &Thrust::zeros(), 0).unwrap();
@@ -159,9 +149,7 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
     for tick in 0..ticks {
         let t = 5.0 + 0.01 * tick as f64;
         for nm in [&mut base, &mut first] {
-            for (j, r) in nm.references_mut().iter_mut().enumerate() {
-                *r = plan.reference(t + 0.01 * j as f64);
-            }
+            nm.sample_references(t, |s| plan.reference(s));
         }
         let shift = usize::from(tick > 0);
         let ib = base.solve(&x, &u, shift).unwrap();
@@ -231,9 +219,7 @@ fn first_qp_newton_keeps_each_solve_independent_of_the_earlier_ones() {
             let mut fresh = Nmpc::new(settings.clone(), uuv.clone()).unwrap();
             fresh.import_plan(&running.export_plan()).unwrap();
             for nm in [&mut running, &mut fresh] {
-                for (j, r) in nm.references_mut().iter_mut().enumerate() {
-                    *r = plan.reference(t + 0.01 * j as f64);
-                }
+                nm.sample_references(t, |s| plan.reference(s));
             }
             let shift = usize::from(tick > 0);
             let a = running.solve(&x, &u, shift).unwrap();

@@ -1,25 +1,17 @@
 //! The SQP's converged cost against a fine-tolerance solve of the same NLP at 50
 //! random states near the Case I trajectory (issue #3).
 
+mod common;
+
+use common::case_one_plan;
 use controller::nmpc::{min_horizon_everywhere, Nmpc, NmpcSettings};
-use controller::planner::{DockMotion, DockingPlan, PlannerSettings};
-use controller::{State, Thrust, Uuv};
+use controller::{Thrust, Uuv};
 
 fn rng(seed: &mut u64) -> f64 {
     *seed ^= *seed << 13;
     *seed ^= *seed >> 7;
     *seed ^= *seed << 17;
     (*seed >> 11) as f64 / (1u64 << 53) as f64
-}
-
-/// Case I's docking plan (its references).
-fn case_one_plan() -> DockingPlan {
-    DockingPlan::plan(
-        &PlannerSettings::default(),
-        &State::zeros(),
-        &DockMotion::default(),
-    )
-    .unwrap()
 }
 
 #[test]
@@ -52,9 +44,7 @@ fn converged_cost_matches_a_fine_solve() {
             x[i] += scale * (2.0 * rng(&mut seed) - 1.0);
         }
         for nm in [&mut ours, &mut reference] {
-            for (j, r) in nm.references_mut().iter_mut().enumerate() {
-                *r = plan.reference(t + 0.01 * j as f64);
-            }
+            nm.sample_references(t, |s| plan.reference(s));
             nm.reset();
         }
         let a = ours.solve(&x, &Thrust::zeros(), 0).unwrap();
@@ -98,9 +88,7 @@ fn adjoint_iterations_keep_the_converged_answer() {
     for tick in 0..60 {
         let t = t0 + 0.01 * tick as f64;
         for nm in [&mut with, &mut without] {
-            for (j, r) in nm.references_mut().iter_mut().enumerate() {
-                *r = plan.reference(t + 0.01 * j as f64);
-            }
+            nm.sample_references(t, |s| plan.reference(s));
         }
         let shift = usize::from(tick > 0);
         let a = with.solve(&x, &u, shift).unwrap();

@@ -248,6 +248,15 @@ impl Nmpc {
         &mut self.refs
     }
 
+    /// Fill the references from a trajectory: `X_d(t + k dt) = reference(t + k dt)`,
+    /// k = 0..=N, at the NMPC's own `dt`.
+    pub fn sample_references(&mut self, t: f64, reference: impl Fn(f64) -> State) {
+        let dt = self.settings.dt;
+        for (k, r) in self.refs.iter_mut().enumerate() {
+            *r = reference(t + k as f64 * dt);
+        }
+    }
+
     /// Predicted states `Xhat*(t_k + j dt | t_k)`, j = 0..=N, of the last successful solve
     /// (the nominal model rolled out under the planned thrust).
     pub fn predicted_states(&self) -> &[State] {
@@ -654,9 +663,7 @@ mod tests {
         let mut u = Thrust::zeros();
         for k in 0..steps {
             let t = k as f64 * settings.dt;
-            for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
-                *r = straight_line(t + j as f64 * settings.dt, 0.5, 0.7);
-            }
+            nmpc.sample_references(t, |s| straight_line(s, 0.5, 0.7));
             nmpc.solve(&x, &u, 1).unwrap();
             u = nmpc.planned_thrust()[0];
             assert!(u.amax() <= 500.0);
@@ -696,9 +703,7 @@ mod tests {
         let model = Uuv::default();
         let solved = || {
             let mut nmpc = Nmpc::new(st.clone(), model.clone()).unwrap();
-            for (j, r) in nmpc.references_mut().iter_mut().enumerate() {
-                *r = straight_line(j as f64 * st.dt, 0.5, 0.7);
-            }
+            nmpc.sample_references(0.0, |s| straight_line(s, 0.5, 0.7));
             let mut x0 = straight_line(0.0, 0.5, 0.7);
             x0[0] += 0.05;
             x0[4] = 0.0;
