@@ -1,9 +1,10 @@
 //! The structured (Riccati) interior-point QP solver against Clarabel on 10,000
 //! random stage-structured QPs (issue #6): N = 1..50, Jacobians near the model's,
 //! random active bounds, degenerate cases and active slacks, plus the error path;
-//! and both against the exact solution of those where only the thrust box binds
-//! (condensed, solved by an active-set method checked against its optimality
-//! conditions), which shows how far each interior point stops from it.
+//! and both against the exact solution of every one of them (`exact_qp`:
+//! condensed, solved on the face Clarabel's answer lies on and checked against
+//! the optimality conditions), which shows how far each interior point stops
+//! from it, on all QPs and on those where only the thrust box binds.
 
 use controller::model::{State, Uuv};
 use controller::nmpc::qp::{ClarabelQp, QpData, QpSolution, QpStatus, Velocity, VEL};
@@ -11,6 +12,9 @@ use controller::nmpc::riccati::RiccatiQp;
 use controller::nmpc::{NmpcSettings, MIN_HORIZON_NEVER};
 use controller::{Thrust, Wrench};
 use std::collections::BTreeMap;
+
+mod exact_qp;
+use exact_qp::{condense, exact_qp};
 
 struct Rng(u64);
 
@@ -260,6 +264,9 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     let count = 10_000;
     let (mut trouble_r, mut trouble_c) = (0, 0);
     let mut diffs: Vec<[f64; 4]> = Vec::with_capacity(count);
+    // Per kind: (Riccati, Clarabel) differences from the exact solution.
+    let mut to_exact: BTreeMap<usize, Vec<Pair>> = BTreeMap::new();
+    let (mut no_exact, mut worst_above) = (0, 0.0_f64);
     for case in 0..count {
         let n = 1 + rng.below(50);
         let kind = KINDS[case % KINDS.len()];
@@ -301,6 +308,36 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
             "case {case} N = {n} {kind:?}: objective {jr} vs Clarabel {jc}"
         );
         diffs.push(differences(&d, &sr, &sc));
+        // The exact solution: Clarabel's answer polished (its face's optimum,
+        // checked against the optimality conditions), else found from ours.
+        let Some(exact) = exact_qp(&d, &sc).or_else(|| exact_qp(&d, &sr)) else {
+            no_exact += 1;
+            continue;
+        };
+        // It is the optimum, checked without trusting its construction:
+        // feasible to rounding, no higher than Clarabel's beyond 1e-9 relative
+        // (measured at most 2.4e-10; Clarabel's point is feasible to 5e-11, so
+        // a little below the optimum is possible), and Riccati's no lower than
+        // it beyond Riccati's own gap tolerance (the rule above).
+        let je = d.objective(&exact);
+        let scale = je.abs().max(1.0);
+        worst_above = worst_above.max((je - jc) / scale);
+        assert!(
+            viol(&d, &exact) < 1e-9,
+            "case {case}: exact point infeasible"
+        );
+        assert!(
+            je - jc <= 1e-9 * scale,
+            "case {case}: exact {je} vs Clarabel {jc}"
+        );
+        assert!(
+            jr - je <= gap_bound(or.status) * scale,
+            "case {case}: objective {jr} vs exact {je}"
+        );
+        to_exact
+            .entry(case % KINDS.len())
+            .or_default()
+            .push((differences(&d, &sr, &exact), differences(&d, &sc, &exact)));
     }
     let col = |i: usize| diffs.iter().map(|e| e[i]).collect::<Vec<_>>();
     let (mut ex, mut eb, mut eu) = (col(0), col(1), col(2));
@@ -340,6 +377,87 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     assert!(percentile(&mut ex, 0.5) < 1e-6 && percentile(&mut eb, 0.5) < 1e-6);
     assert!(percentile(&mut ex, 0.99) < 1e-4 && percentile(&mut eb, 0.99) < 1e-4);
     assert!(percentile(&mut eu, 0.5) < 1e-5);
+    let total: usize = to_exact.values().map(Vec::len).sum();
+    eprintln!(
+        "exact solution found for {total} of {}; its objective above Clarabel's by at most {worst_above:.1e} (relative)",
+        total + no_exact
+    );
+    report_against_exact(&to_exact, &KINDS);
+    let all: Vec<Pair> = to_exact.values().flatten().copied().collect();
+    let within = |clarabel: bool| {
+        all.iter()
+            .filter(|(o, c)| {
+                let e = if clarabel { c } else { o };
+                e[0] < 1e-6 && e[1] < 1e-6
+            })
+            .count()
+    };
+    let (ours, theirs) = (within(false), within(true));
+    let pct = |clarabel, metric, p| pair_percentile(&all, clarabel, metric, p);
+    for (name, clarabel) in [("Riccati", false), ("Clarabel", true)] {
+        eprintln!(
+            "{name} from the exact solution (states, B du): median {:.1e} {:.1e}, p90 {:.1e} {:.1e}, p99 {:.1e} {:.1e}",
+            pct(clarabel, 0, 0.5),
+            pct(clarabel, 1, 0.5),
+            pct(clarabel, 0, 0.9),
+            pct(clarabel, 1, 0.9),
+            pct(clarabel, 0, 0.99),
+            pct(clarabel, 1, 0.99)
+        );
+    }
+    eprintln!("within 1e-6 of the exact solution: Riccati {ours}, Clarabel {theirs} of {total}");
+    // The exact solution is found for nearly every QP: not where the rows on
+    // their kinks are linearly dependent on the free thrusts (a singular KKT
+    // system; measured 48 of 9991, most of them saturated).
+    assert!(no_exact * 100 <= total, "no exact solution for {no_exact}");
+    // Against it (measured): Riccati within 1e-6 in 8610 of 9943 QPs, Clarabel
+    // in 7689. Riccati's median is rounding (1e-12) in the mild, degenerate-B
+    // and weakly active kinds, where the crossover to the active-set Newton
+    // ends on the face's exact optimum (Clarabel 2e-7 to 1e-6 there); where
+    // the velocity slacks are active (saturated, box violated) the crossover
+    // does not apply (it does not model the velocity box), and Riccati's
+    // interior point stops 2e-7 from it at the median, Clarabel's 3e-8, both
+    // 1e-4 at p99. So the median is asserted at 1e-9 (a crossover that stopped
+    // answering takes it to the interior point's 1e-7), the share within 1e-6
+    // at 85 % and above Clarabel's, and the p99 at 1e-3 (a wrong gradient or
+    // a dropped constraint moves the solution by more).
+    assert!(pct(false, 0, 0.5) < 1e-9 && pct(false, 1, 0.5) < 1e-9);
+    assert!(
+        ours * 100 >= total * 85 && ours > theirs,
+        "Riccati {ours}, Clarabel {theirs} of {total} within 1e-6"
+    );
+    assert!(pct(false, 0, 0.99) < 1e-3 && pct(false, 1, 0.99) < 1e-3);
+}
+
+/// A percentile of one metric of [`differences`] over pairs, of the Riccati
+/// solutions' (`clarabel` false) or of Clarabel's.
+fn pair_percentile(v: &[Pair], clarabel: bool, metric: usize, p: f64) -> f64 {
+    let mut x: Vec<f64> = v
+        .iter()
+        .map(|(o, c)| if clarabel { c[metric] } else { o[metric] })
+        .collect();
+    percentile(&mut x, p)
+}
+
+/// Per kind of QP (`diffs` keyed by its index in `kinds`), how far the Riccati
+/// and the Clarabel solutions lie from the exact one (states, thrust through
+/// B, thrust), as percentiles.
+fn report_against_exact(diffs: &BTreeMap<usize, Vec<Pair>>, kinds: &[Kind]) {
+    let pct = pair_percentile;
+    for (i, v) in diffs {
+        for (m, name) in ["states", "B du", "du / u_max"].iter().enumerate() {
+            eprintln!(
+                "{:?} {name}: Riccati p50 {:.1e} p90 {:.1e} p99 {:.1e} | Clarabel p50 {:.1e} p90 {:.1e} p99 {:.1e}",
+                kinds[*i],
+                pct(v, false, m, 0.5),
+                pct(v, false, m, 0.9),
+                pct(v, false, m, 0.99),
+                pct(v, true, m, 0.5),
+                pct(v, true, m, 0.9),
+                pct(v, true, m, 0.99)
+            );
+        }
+    }
 }
 
 /// The rules of the cold comparison above for a solution `sol` of `d` (with
@@ -565,8 +683,8 @@ fn a_kept_factorisation_gives_the_refactored_answer() {
 
 /// The active-set Newton (`qp_active_set`) on the next SQP iteration's QP:
 /// where it answers, the answer is as good as Clarabel's (objective and
-/// feasibility, the rules above), and on the QPs where only the thrust box
-/// binds it is the exact solution.
+/// feasibility, the rules above) and is the exact solution (half of the QPs
+/// with the thrust box alone binding, half with the cone too).
 #[test]
 fn active_set_solves_the_next_sqp_qp() {
     let model = Uuv::default();
@@ -609,28 +727,27 @@ fn active_set_solves_the_next_sqp_qp() {
             continue;
         }
         by_newton += 1;
-        if only_thrust {
-            let exact = exact_box_qp(&e, &sa)
-                .or_else(|| exact_box_qp(&e, &sc))
-                .unwrap_or_else(|| panic!("case {case}: no exact solution"));
-            let df = differences(&e, &sa, &exact);
-            worst_exact = worst_exact.max(df[0]).max(df[1]);
-            exact_checked += 1;
-        }
+        let exact = exact_qp(&e, &sa)
+            .or_else(|| exact_qp(&e, &sc))
+            .unwrap_or_else(|| panic!("case {case}: no exact solution"));
+        let df = differences(&e, &sa, &exact);
+        worst_exact = worst_exact.max(df[0]).max(df[1]);
+        exact_checked += 1;
     }
     eprintln!(
         "{compared} compared, {by_newton} by the active-set Newton; {exact_checked} against \
          the exact solution, worst {worst_exact:.1e}"
     );
-    // Measured: 996 compared, 646 by the Newton (the others hold an active
+    // Measured: 999 compared, 697 by the Newton (the others hold an active
     // velocity row, which it leaves to the interior point, or their set did not
-    // settle; 423 before it modelled the cone on its boundary), 383 of them
-    // exact to 1e-12. 1e-9 is
-    // rounding with room: a wrong multiplier sign or a dropped bound is off by
-    // the bound's effect, 1e-3 and more (checked: with wrong-signed upper bounds
-    // kept held the objective check above fails at once).
-    assert!(by_newton >= 550, "{by_newton} by the active-set Newton");
-    assert!(exact_checked >= 300 && worst_exact < 1e-9);
+    // settle; 423 before it modelled the cone on its boundary), every one of
+    // them within 1e-11 of the exact solution, those with the cone on its
+    // boundary or in its penalty regime included. 1e-9 is rounding with room:
+    // a wrong multiplier sign or a dropped bound is off by the bound's effect,
+    // 1e-3 and more (checked: with wrong-signed upper bounds kept held the
+    // objective check above fails at once).
+    assert!(by_newton >= 600, "{by_newton} by the active-set Newton");
+    assert!(exact_checked == by_newton && worst_exact < 1e-9);
 }
 
 /// The active-set Newton with the terminal cone on its boundary (slack zero,
@@ -750,139 +867,6 @@ fn non_finite_data_is_reported() {
     assert_eq!(rc.solve(&d, &mut sol).status, QpStatus::Unsupported);
 }
 
-/// Exact solution of the QP without its velocity box and terminal cone (see
-/// [`box_only`]), the thrust box kept: condensed onto the thrust (the QP is
-/// strictly convex there, R > 0) and solved by a primal-dual active-set method
-/// (Hintermueller's, dense Cholesky on the free thrusts) started from the
-/// active set of `guess`, until the box QP's optimality conditions hold to
-/// rounding; `None` if they do not within 100 sets. Independent of both
-/// solvers under test: only the guess comes from one, and it is checked.
-fn exact_box_qp(d: &QpData, guess: &QpSolution) -> Option<QpSolution> {
-    use nalgebra::{DMatrix, DVector};
-    let n = d.n;
-    let nu = 6 * n;
-    let Condensed { f, g, h, q, lb, ub } = condense(d);
-    // 0: free, 1: at the upper bound, -1: at the lower bound.
-    let mut set: Vec<i8> = (0..nu)
-        .map(|i| {
-            let v = guess.du[i / 6][i % 6];
-            if v >= ub[i] - 1e-6 * U_MAX {
-                1
-            } else if v <= lb[i] + 1e-6 * U_MAX {
-                -1
-            } else {
-                0
-            }
-        })
-        .collect();
-    let mut u = DVector::zeros(nu);
-    for _ in 0..100 {
-        let free: Vec<usize> = (0..nu).filter(|&i| set[i] == 0).collect();
-        for i in 0..nu {
-            u[i] = match set[i] {
-                1 => ub[i],
-                -1 => lb[i],
-                _ => 0.0,
-            };
-        }
-        if !free.is_empty() {
-            let hf = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
-            let hu = &h * &u;
-            let rhs = DVector::from_fn(free.len(), |a, _| -(q[free[a]] + hu[free[a]]));
-            let uf = hf.cholesky()?.solve(&rhs);
-            for (a, &i) in free.iter().enumerate() {
-                u[i] = uf[a];
-            }
-        }
-        // Multipliers of the bounds: grad + lambda = 0 (lambda > 0 pushes down).
-        let lambda = -(&h * &u + &q);
-        // Optimal to rounding: free thrusts inside the box, bound multipliers of
-        // the right sign (weakly active bounds, lambda ~ 0, would otherwise flip
-        // between free and active on rounding and never repeat a set).
-        let (tol_u, tol_l) = (1e-10 * U_MAX, 1e-10 * (1.0 + q.amax()));
-        let optimal = (0..nu).all(|i| match set[i] {
-            1 => lambda[i] >= -tol_l,
-            -1 => lambda[i] <= tol_l,
-            _ => u[i] <= ub[i] + tol_u && u[i] >= lb[i] - tol_u,
-        });
-        if optimal {
-            let mut s = QpSolution::new(n);
-            for k in 0..n {
-                s.du[k] = Thrust::from_column_slice(&u.as_slice()[6 * k..6 * k + 6]);
-            }
-            for k in 0..=n {
-                let x = DVector::from_column_slice(f[k].as_slice()) + &g[k] * &u;
-                s.dx[k] = State::from_column_slice(x.as_slice());
-            }
-            return Some(s);
-        }
-        let next: Vec<i8> = (0..nu)
-            .map(|i| {
-                let c = h[(i, i)];
-                if lambda[i] + c * (u[i] - ub[i]) > 0.0 {
-                    1
-                } else if lambda[i] + c * (u[i] - lb[i]) < 0.0 {
-                    -1
-                } else {
-                    0
-                }
-            })
-            .collect();
-        if next == set {
-            // Repeated without meeting the conditions: no answer.
-            return None;
-        }
-        set = next;
-    }
-    None
-}
-
-/// The QP condensed onto the thrust (newtons): `x_k = f_k + G_k u`, cost
-/// `0.5 u' H u + q' u` (up to a constant, without the slacks' terms), box
-/// `lb <= u <= ub`.
-struct Condensed {
-    f: Vec<State>,
-    g: Vec<nalgebra::DMatrix<f64>>,
-    h: nalgebra::DMatrix<f64>,
-    q: nalgebra::DVector<f64>,
-    lb: nalgebra::DVector<f64>,
-    ub: nalgebra::DVector<f64>,
-}
-
-fn condense(d: &QpData) -> Condensed {
-    use nalgebra::{DMatrix, DVector};
-    let n = d.n;
-    let nu = 6 * n;
-    let mut f = vec![d.dx0];
-    let mut g = vec![DMatrix::<f64>::zeros(8, nu)];
-    for k in 0..n {
-        let ak = DMatrix::from_column_slice(8, 8, d.a[k].as_slice());
-        let mut gk = &ak * &g[k];
-        gk.view_mut((0, 6 * k), (8, 6))
-            .copy_from(&DMatrix::from_column_slice(8, 6, d.b[k].as_slice()));
-        f.push(d.a[k] * f[k] + d.c[k]);
-        g.push(gk);
-    }
-    let mut h = DMatrix::<f64>::zeros(nu, nu);
-    let mut q = DVector::<f64>::zeros(nu);
-    for k in 0..=n {
-        let qg = DMatrix::from_fn(8, nu, |i, j| d.q_diag[k][i] * g[k][(i, j)]);
-        h += g[k].transpose() * qg;
-        let lin = d.q_diag[k].component_mul(&f[k]) + d.q_lin[k];
-        q += g[k].transpose() * DVector::from_column_slice(lin.as_slice());
-    }
-    let (mut lb, mut ub) = (DVector::zeros(nu), DVector::zeros(nu));
-    for k in 0..n {
-        for i in 0..6 {
-            h[(6 * k + i, 6 * k + i)] += d.r_diag[k][i];
-            q[6 * k + i] += d.r_lin[k][i];
-            lb[6 * k + i] = d.u_lb[k][i];
-            ub[6 * k + i] = d.u_ub[k][i];
-        }
-    }
-    Condensed { f, g, h, q, lb, ub }
-}
-
 /// [`cone_boundary_kkt`]: the cone's multiplier `nu`, the stationarity
 /// residual of the free thrusts over max(1, |grad J|), the worst wrong-signed
 /// bound multiplier over the same scale, the worst bound violation over u_max,
@@ -952,7 +936,7 @@ fn cone_boundary_kkt(d: &QpData, sol: &QpSolution) -> ConeKkt {
 
 /// The random QP of `kind` with the velocity box and the terminal cone widened
 /// until they cannot bind (their slacks stay zero), so that only the thrust box
-/// constrains it and [`exact_box_qp`] solves it exactly.
+/// constrains it.
 fn box_only(mut d: QpData) -> QpData {
     d.term_radius = 1e4;
     d.v_ub.iter_mut().for_each(|v| v.fill(1e4));
@@ -966,7 +950,8 @@ type Pair = ([f64; 4], [f64; 4]);
 /// Against the exact solution: where the solution is determined to 1e-6 the
 /// Riccati solver finds it to 1e-6, and it is at least as close to it as
 /// Clarabel is. Clarabel's own distance from the exact solution is measured
-/// too, because it is what limits the comparison with Clarabel above.
+/// too, because it is what limits the comparison with Clarabel above (on all
+/// the random QPs, in `riccati_agrees_with_clarabel_on_random_qps`).
 #[test]
 fn riccati_matches_the_exact_solution_of_box_qps() {
     let model = Uuv::default();
@@ -992,7 +977,7 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
         if kind == Kind::BoundAtOptimum {
             // Bounds exactly at the unconstrained optimum, from the exact solver.
             let wide = without_thrust_box(&d);
-            let free = exact_box_qp(&wide, &QpSolution::new(n)).expect("unconstrained LQR");
+            let free = exact_qp(&wide, &QpSolution::new(n)).expect("unconstrained LQR");
             // With nothing binding the QP is an LQR, and the interior point's
             // answer is the exact one to rounding (measured: at most 5e-11).
             assert!(rc.solve(&wide, &mut sr).solved());
@@ -1008,8 +993,8 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
         assert!(or.solved() && oc.solved(), "case {case}: {or:?} {oc:?}");
         // Started from Clarabel's active set, then from ours; either way the
         // result is checked against the optimality conditions, not trusted.
-        let exact = exact_box_qp(&d, &sc)
-            .or_else(|| exact_box_qp(&d, &sr))
+        let exact = exact_qp(&d, &sc)
+            .or_else(|| exact_qp(&d, &sr))
             .unwrap_or_else(|| panic!("case {case}: no exact solution"));
         assert!(
             viol(&d, &exact) < 1e-9,
@@ -1021,27 +1006,8 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
             .push((differences(&d, &sr, &exact), differences(&d, &sc, &exact)));
     }
     eprintln!("LQR: worst {lqr_worst:.1e}");
-    let pct = |v: &[Pair], clarabel: bool, metric: usize, p: f64| {
-        let mut x: Vec<f64> = v
-            .iter()
-            .map(|(o, c)| if clarabel { c[metric] } else { o[metric] })
-            .collect();
-        percentile(&mut x, p)
-    };
-    for (i, v) in &diffs {
-        for (m, name) in ["states", "B du", "du / u_max"].iter().enumerate() {
-            eprintln!(
-                "{:?} {name}: Riccati p50 {:.1e} p90 {:.1e} p99 {:.1e} | Clarabel p50 {:.1e} p90 {:.1e} p99 {:.1e}",
-                kinds[*i],
-                pct(v, false, m, 0.5),
-                pct(v, false, m, 0.9),
-                pct(v, false, m, 0.99),
-                pct(v, true, m, 0.5),
-                pct(v, true, m, 0.9),
-                pct(v, true, m, 0.99)
-            );
-        }
-    }
+    report_against_exact(&diffs, &kinds);
+    let pct = pair_percentile;
     // Random bounds (strict complementarity almost surely): states and thrust
     // through B within 1e-6 of the exact solution in 97 % of the QPs (measured:
     // 99.0 %, the interior point's crossover to the active-set Newton ending
