@@ -148,6 +148,10 @@ pub struct ControllerStats {
     pub terminal_slack_active: u64,
     /// SQP iterations summed over solves.
     pub sqp_iterations: u64,
+    /// Of those, the adjoint ones (kept Jacobians, corrected gradient;
+    /// [`crate::nmpc::NmpcSettings::adjoint_iterations_min_horizon`]).
+    #[serde(default)]
+    pub adjoint_iterations: u64,
     /// Solves started from the local law's rollout, where the plan had run
     /// out and that rollout cost less than the held last thrust
     /// ([`crate::nmpc::Nmpc::solve_from_law`]).
@@ -423,6 +427,7 @@ impl DockingController {
         self.trigger.plan_made();
         self.stats.law_warm_starts += u64::from(info.law_guess);
         self.stats.sqp_iterations += info.iterations as u64;
+        self.stats.adjoint_iterations += info.adjoint_iterations as u64;
         if info.terminal_slack > 1e-9 {
             self.stats.terminal_slack_active += 1;
         }

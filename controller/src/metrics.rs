@@ -81,6 +81,9 @@ pub struct Metrics {
     pub local_mode_ticks: u64,
     pub terminal_slack_active: u64,
     pub sqp_iterations_mean: f64,
+    /// Of the SQP iterations per solve, the adjoint ones (0 below
+    /// `nmpc.adjoint_iterations_min_horizon`).
+    pub adjoint_iterations_mean: f64,
     /// `sum_k |U_{k+1} - U_k|` over thrusters, N.
     pub thrust_total_variation: f64,
     /// Fraction of ticks with a thruster within 0.1 % of its bound.
@@ -153,6 +156,13 @@ impl Metrics {
             *causes.entry(c.as_str()).or_insert(0) += 1;
         }
         let duration = n * facts.dt;
+        let per_solve = |count: u64| {
+            if facts.stats.solves > 0 {
+                count as f64 / facts.stats.solves as f64
+            } else {
+                0.0
+            }
+        };
         Self {
             feedback: facts.feedback.clone(),
             mse: STATE_NAMES.iter().cloned().zip(mse).collect(),
@@ -173,11 +183,8 @@ impl Metrics {
             trigger_causes: causes,
             local_mode_ticks: facts.stats.local_ticks,
             terminal_slack_active: facts.stats.terminal_slack_active,
-            sqp_iterations_mean: if facts.stats.solves > 0 {
-                facts.stats.sqp_iterations as f64 / facts.stats.solves as f64
-            } else {
-                0.0
-            },
+            sqp_iterations_mean: per_solve(facts.stats.sqp_iterations),
+            adjoint_iterations_mean: per_solve(facts.stats.adjoint_iterations),
             thrust_total_variation: tv,
             saturated_fraction: saturated as f64 / n,
             thrust_energy: energy,

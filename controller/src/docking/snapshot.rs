@@ -195,6 +195,7 @@ mod tests {
                     st.solver_failures,
                     st.local_ticks,
                     st.sqp_iterations,
+                    st.adjoint_iterations,
                 )
             };
             assert_eq!(counts(&a), counts(&b));
@@ -205,6 +206,30 @@ mod tests {
                 assert!(a.stats().solves > 10, "{kind:?} solved");
             }
         }
+    }
+
+    #[test]
+    fn adjoint_iterations_are_counted_and_restored() {
+        // At N = 100 the adjoint iterations are on (from N = 10 by default).
+        let mut s = Scenario::case(1).unwrap();
+        s.controller.nmpc.horizon = 100;
+        let mut a = fresh(&s, ControllerKind::Mpc);
+        let (_, x) = run(&s, &mut a, 0, 250, State::from(s.uuv0));
+        let st = a.stats();
+        // Counted from each solve's SolveInfo (measured: 119 of 620 SQP
+        // iterations in 250 solves), never more than the SQP iterations
+        // after each solve's first two, which are full ones.
+        assert!(st.adjoint_iterations >= 50, "{st:?}");
+        assert!(st.adjoint_iterations + 2 * st.solves <= st.sqp_iterations);
+        let snap: ControllerSnapshot =
+            serde_json::from_str(&serde_json::to_string(&a.snapshot()).unwrap()).unwrap();
+        let mut b = fresh(&s, ControllerKind::Mpc);
+        b.restore(&snap).unwrap();
+        assert_eq!(b.stats().adjoint_iterations, st.adjoint_iterations);
+        let (ra, _) = run(&s, &mut a, 250, 10, x);
+        let (rb, _) = run(&s, &mut b, 250, 10, x);
+        assert!(ra == rb);
+        assert_eq!(a.stats().adjoint_iterations, b.stats().adjoint_iterations);
     }
 
     #[test]
