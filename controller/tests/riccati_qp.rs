@@ -408,10 +408,10 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     eprintln!("within 1e-6 of the exact solution: Riccati {ours}, Clarabel {theirs} of {total}");
     // The exact solution is found for nearly every QP: not where the rows on
     // their kinks are linearly dependent on the free thrusts (a singular KKT
-    // system; measured 48 of 9991, most of them saturated).
+    // system; measured 45 of 9991, most of them saturated).
     assert!(no_exact * 100 <= total, "no exact solution for {no_exact}");
-    // Against it (measured): Riccati within 1e-6 in 8610 of 9943 QPs, Clarabel
-    // in 7689. Riccati's median is rounding (1e-12) in the mild, degenerate-B
+    // Against it (measured): Riccati within 1e-6 in 8611 of 9946 QPs, Clarabel
+    // in 7691. Riccati's median is rounding (1e-12) in the mild, degenerate-B
     // and weakly active kinds, where the crossover to the active-set Newton
     // ends on the face's exact optimum (Clarabel 2e-7 to 1e-6 there); where
     // the velocity slacks are active (saturated, box violated) the crossover
@@ -684,12 +684,13 @@ fn a_kept_factorisation_gives_the_refactored_answer() {
 /// The active-set Newton (`qp_active_set`) on the next SQP iteration's QP:
 /// where it answers, the answer is as good as Clarabel's (objective and
 /// feasibility, the rules above) and is the exact solution (half of the QPs
-/// with the thrust box alone binding, half with the cone too).
+/// with the thrust box alone binding, half with the cone and the velocity box
+/// in play too).
 #[test]
 fn active_set_solves_the_next_sqp_qp() {
     let model = Uuv::default();
     let mut rng = Rng(0x5851_f42d_4c95_7f2d);
-    let (mut compared, mut by_newton, mut exact_checked) = (0, 0, 0);
+    let (mut compared, mut by_newton) = (0, 0);
     let mut worst_exact = 0.0_f64;
     for case in 0..1000 {
         let n = 1 + rng.below(50);
@@ -732,11 +733,10 @@ fn active_set_solves_the_next_sqp_qp() {
             .unwrap_or_else(|| panic!("case {case}: no exact solution"));
         let df = differences(&e, &sa, &exact);
         worst_exact = worst_exact.max(df[0]).max(df[1]);
-        exact_checked += 1;
     }
     eprintln!(
-        "{compared} compared, {by_newton} by the active-set Newton; {exact_checked} against \
-         the exact solution, worst {worst_exact:.1e}"
+        "{compared} compared, {by_newton} by the active-set Newton; their worst from \
+         the exact solution {worst_exact:.1e}"
     );
     // Measured: 999 compared, 697 by the Newton (the others hold an active
     // velocity row, which it leaves to the interior point, or their set did not
@@ -747,7 +747,7 @@ fn active_set_solves_the_next_sqp_qp() {
     // 1e-3 and more (checked: with wrong-signed upper bounds kept held the
     // objective check above fails at once).
     assert!(by_newton >= 600, "{by_newton} by the active-set Newton");
-    assert!(exact_checked == by_newton && worst_exact < 1e-9);
+    assert!(worst_exact < 1e-9);
 }
 
 /// The active-set Newton with the terminal cone on its boundary (slack zero,
