@@ -364,7 +364,8 @@ fn face_optimum(
 }
 
 /// The face the optimality conditions at `opt` call for: `face` itself where
-/// they hold to rounding (`None` if the free thrusts are not stationary);
+/// they hold to rounding (`None` if the free thrusts are not stationary or a
+/// penalty's argument is off the kink it is held at);
 /// otherwise every violated condition moved (free thrusts past a bound held
 /// there, held ones whose multiplier has the wrong sign freed, penalties whose
 /// argument or multiplier lies outside their side's range moved to the side it
@@ -407,6 +408,8 @@ fn corrected(
         next.rows[r] = match face.rows[r] {
             Side::Below if v[r] > tol_v => Side::At,
             Side::Beyond if v[r] < -tol_v => Side::At,
+            // A row the Newton left off its kink: no answer.
+            Side::At if v[r].abs() > tol_v => return None,
             Side::At => {
                 let mult = opt.row_mult[s];
                 s += 1;
@@ -420,6 +423,7 @@ fn corrected(
     next.cone = match face.cone {
         Side::Below if t > tol_t => Side::At,
         Side::Beyond if t < -tol_t => Side::At,
+        Side::At if t.abs() > tol_t => return None,
         Side::At => side_of_multiplier(opt.cone_mult, d.term_l1),
         side => side,
     };
