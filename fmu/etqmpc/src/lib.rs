@@ -174,6 +174,15 @@ fn count(n: u64) -> i32 {
 /// An Integer output: name, field, description.
 type Counter = (&'static str, fn(&mut Controller) -> &mut i32, &'static str);
 
+/// A `*MinHorizon` parameter: its name, its place, the feature it switches on
+/// from its horizon up, and a note on where that pays.
+type MinHorizon = (
+    &'static str,
+    fn(&mut Controller) -> &mut i32,
+    &'static str,
+    &'static str,
+);
+
 /// The serialized FMU state.
 #[derive(Serialize, Deserialize)]
 struct Saved {
@@ -436,50 +445,40 @@ impl Model for Controller {
                  (verified; the interior point where it does not verify); false: interior point only",
             ),
         );
-        v.push(
-            Variable::integer("nmpc.qpFirstActiveSetMinHorizon", |m: &mut Self| {
-                &mut m.data.params.qp_first_active_set_min_horizon
-            })
-            .parameter()
-            .describe(format!(
-                "from this horizon N up, try the active-set Newton on the first QP of each NMPC \
-                 solve too, from the thrusts the warm start holds at a bound (verified, else the \
-                 interior point), in [{always}, {never}]: {always} at every N, {never} at none; \
-                 it pays where the terminal slack is rarely active (Case I: from N = 8)",
+        // The `*MinHorizon` parameters: a feature of the NMPC from a horizon up.
+        let min_horizons: [MinHorizon; 3] = [
+            (
+                "nmpc.qpFirstActiveSetMinHorizon",
+                |m| &mut m.data.params.qp_first_active_set_min_horizon,
+                "try the active-set Newton on the first QP of each NMPC solve too, from the \
+                 thrusts the warm start holds at a bound (verified, else the interior point)",
+                "it pays where the terminal slack is rarely active; Case I: from N = 8",
+            ),
+            (
+                "nmpc.lawWarmStartMinHorizon",
+                |m| &mut m.data.params.law_warm_start_min_horizon,
+                "an NMPC solve whose plan has run out starts from the local law's rollout along \
+                 the references where that costs less than holding the last thrust",
+                "it saves SQP iterations at long horizons; at N = 5 with sparse triggering \
+                 Case I tracks worse with it",
+            ),
+            (
+                "nmpc.adjointIterationsMinHorizon",
+                |m| &mut m.data.params.adjoint_iterations_min_horizon,
+                "the NMPC's SQP may keep its Jacobians and the QP's factorisation from the \
+                 third iteration on, with the gradient corrected by an adjoint sweep (the same \
+                 converged answer, cheaper iterations)",
+                "it saves 6-18 % per solve from N = 10 up and nothing at N = 5",
+            ),
+        ];
+        for (name, place, feature, note) in min_horizons {
+            v.push(Variable::integer(name, place).parameter().describe(format!(
+                "from this horizon N up, {feature}, in [{always}, {never}]: {always} at every \
+                 N, {never} at none ({note})",
                 always = MIN_HORIZON_ALWAYS,
                 never = MIN_HORIZON_NEVER,
-            )),
-        );
-        v.push(
-            Variable::integer("nmpc.lawWarmStartMinHorizon", |m: &mut Self| {
-                &mut m.data.params.law_warm_start_min_horizon
-            })
-            .parameter()
-            .describe(format!(
-                "from this horizon N up, an NMPC solve whose plan has run out starts from the \
-                 local law's rollout along the references where that costs less than holding \
-                 the last thrust, in [{always}, {never}]: {always} at every N, {never} at none \
-                 (it saves SQP iterations at long horizons; at N = 5 with sparse triggering \
-                 Case I tracks worse with it)",
-                always = MIN_HORIZON_ALWAYS,
-                never = MIN_HORIZON_NEVER,
-            )),
-        );
-        v.push(
-            Variable::integer("nmpc.adjointIterationsMinHorizon", |m: &mut Self| {
-                &mut m.data.params.adjoint_iterations_min_horizon
-            })
-            .parameter()
-            .describe(format!(
-                "from this horizon N up, the NMPC's SQP may keep its Jacobians and the QP's \
-                 factorisation from the third iteration on, with the gradient corrected by an \
-                 adjoint sweep (the same converged answer, cheaper iterations), in \
-                 [{always}, {never}]: {always} at every N, {never} at none (it saves 6-18 % per \
-                 solve from N = 10 up and nothing at N = 5)",
-                always = MIN_HORIZON_ALWAYS,
-                never = MIN_HORIZON_NEVER,
-            )),
-        );
+            )));
+        }
         v
     }
 
