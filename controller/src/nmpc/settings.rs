@@ -63,13 +63,14 @@ pub struct NmpcSettings {
     /// can cycle between saturated thrust patterns.
     pub line_search: bool,
     /// From this horizon up, adjoint-based SQP iterations (Riccati solver
-    /// only; default 10; 1..=201: 1 at every horizon, 201 at none): from the third iteration on, once the last step changed the cost
-    /// by less than 1e-4 (relative) and the last QP's solution held thrust
-    /// bounds alone (velocity box and terminal cone inactive), the QP keeps the
-    /// last linearisation's Jacobians, and with them the factorisation of its
+    /// only; default 10; 1..=201: 1 at every horizon, 201 at none): from the
+    /// third iteration on, once the last step changed the cost by less than
+    /// 1e-4 (relative) and the last QP's solution held thrust bounds alone
+    /// (velocity box and terminal cone inactive), the QP keeps the last
+    /// linearisation's Jacobians, and with them the factorisation of its
     /// active set (the factorisation only where the active-set Newton,
-    /// `qp_active_set`, solves it), while one adjoint sweep corrects its gradient to the NLP's
-    /// exact one at the new guess. The fixed point is the NLP's, so the
+    /// `qp_active_set`, solves it), while one adjoint sweep corrects its
+    /// gradient to the NLP's exact one at the new guess. The fixed point is the NLP's, so the
     /// converged answer stays (within 1e-9 of Umax at N = 100); the iteration
     /// costs the sweep and a Riccati pass instead of the Jacobians and a
     /// factorisation. Measured on `make bench`'s replay (instructions per

@@ -326,7 +326,7 @@ impl Nmpc {
     ) -> Result<SolveInfo, SolveFailure> {
         self.check_inputs(x0)?;
         self.shifted_guess(x0, shift);
-        self.iterate(x0, u_prev)
+        self.iterate(x0, u_prev, None)
     }
 
     /// As [`Nmpc::solve`], but where the plan has run out (`shift >= N`: the
@@ -364,13 +364,15 @@ impl Nmpc {
             xs[k + 1] = self.model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);
         }
         // (A non-finite law guess compares false and is not taken.)
-        let from_law = self.cost(&self.trial_xs, &self.trial_us, u_prev)
-            < self.cost(&self.xs, &self.us, u_prev);
+        let law_cost = self.cost(&self.trial_xs, &self.trial_us, u_prev);
+        let held_cost = self.cost(&self.xs, &self.us, u_prev);
+        let from_law = law_cost < held_cost;
         if from_law {
             std::mem::swap(&mut self.xs, &mut self.trial_xs);
             std::mem::swap(&mut self.us, &mut self.trial_us);
         }
-        let mut info = self.iterate(x0, u_prev)?;
+        let guess_cost = if from_law { law_cost } else { held_cost };
+        let mut info = self.iterate(x0, u_prev, Some(guess_cost))?;
         info.law_guess = from_law;
         Ok(info)
     }
@@ -396,9 +398,15 @@ impl Nmpc {
         Ok(())
     }
 
-    /// The SQP iterations from the guess in `us`, `xs`; on success the result
+    /// The SQP iterations from the guess in `us`, `xs` (its NLP cost
+    /// `guess_cost` where the caller has it already); on success the result
     /// becomes the plan.
-    fn iterate(&mut self, x0: &State, u_prev: &Thrust) -> Result<SolveInfo, SolveFailure> {
+    fn iterate(
+        &mut self,
+        x0: &State,
+        u_prev: &Thrust,
+        guess_cost: Option<f64>,
+    ) -> Result<SolveInfo, SolveFailure> {
         let u_max = self.model.thrusters().u_max();
         let max_iter = if self.settings.rti {
             1
@@ -409,7 +417,7 @@ impl Nmpc {
         let mut converged = false;
         let mut last_change = f64::INFINITY;
         // The NLP cost of the guess: after the first step, the last step's end.
-        let mut cost_before = f64::NAN;
+        let mut cost_before = guess_cost.unwrap_or_else(|| self.cost(&self.xs, &self.us, u_prev));
         for it in 0..max_iter {
             let keep =
                 it >= 2 && last_change <= ADJOINT_MAX_CHANGE && self.adjoint_iteration_applies();
@@ -455,9 +463,6 @@ impl Nmpc {
                 .iter()
                 .flatten()
                 .fold(0.0_f64, |m, v| m.max(v.abs()));
-            if it == 0 {
-                cost_before = self.cost(&self.xs, &self.us, u_prev);
-            }
             info.terminal_slack = self.step.st.max(0.0);
             info.box_slack = self.step.max_box_slack();
             let cost_after = if self.settings.line_search {
