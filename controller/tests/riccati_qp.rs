@@ -419,14 +419,15 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     // interior point stops 2e-7 from it at the median, Clarabel's 3e-8, both
     // 1e-4 at p99. So the median is asserted at 1e-9 (a crossover that stopped
     // answering takes it to the interior point's 1e-7), the share within 1e-6
-    // at 85 % and above Clarabel's, and the p99 at 1e-3 (a wrong gradient or
-    // a dropped constraint moves the solution by more).
+    // at 85 % and above Clarabel's, and the p99 at 2e-4 (measured 4.0e-5 and
+    // 3.8e-5; a wrong gradient or a dropped constraint moves the solution by
+    // 1e-3 and more).
     assert!(pct(false, 0, 0.5) < 1e-9 && pct(false, 1, 0.5) < 1e-9);
     assert!(
         ours * 100 >= total * 85 && ours > theirs,
         "Riccati {ours}, Clarabel {theirs} of {total} within 1e-6"
     );
-    assert!(pct(false, 0, 0.99) < 1e-3 && pct(false, 1, 0.99) < 1e-3);
+    assert!(pct(false, 0, 0.99) < 2e-4 && pct(false, 1, 0.99) < 2e-4);
 }
 
 /// A percentile of one metric of [`differences`] over pairs, of the Riccati

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::case_one_plan;
+use common::{case_one_plan, off_reference};
 use controller::nmpc::{min_horizon_everywhere, Nmpc, NmpcSettings};
 use controller::{Thrust, Uuv};
 
@@ -80,9 +80,7 @@ fn adjoint_iterations_keep_the_converged_answer() {
     let mut with = Nmpc::new(settings(true), uuv.clone()).unwrap();
     let mut without = Nmpc::new(settings(false), uuv.clone()).unwrap();
     let t0 = 2.0;
-    let mut x = plan.reference(t0);
-    x[0] += 0.02;
-    x[4] -= 0.05;
+    let mut x = off_reference(&plan, t0);
     let mut u = Thrust::zeros();
     let (mut adjoint, mut du, mut dcost) = (0, Vec::new(), 0.0_f64);
     for tick in 0..60 {
