@@ -370,10 +370,10 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     // inequality removed both solvers match the exact LQR solution to 1e-10):
     // it is the active constraints, near which an interior point fixes its
     // primal point only to about the square root of its gap tolerance where
-    // complementarity is weak, and Clarabel's share of it is the larger one
-    // (`riccati_matches_the_exact_solution_of_box_qps` measures both against
-    // the exact solution: Clarabel p99 2e-5 from it on mild QPs, ours 3e-12
-    // with the crossover to the active-set Newton, 7e-7 without).
+    // complementarity is weak. It is Clarabel's: measured against the exact
+    // solution below, ours is within 1e-6 of it in 98 % of the QPs (the
+    // crossover and the polish end on the face's exact optimum), Clarabel in
+    // 77 %, and these differences are Clarabel's distance from it.
     assert!(percentile(&mut ex, 0.5) < 1e-6 && percentile(&mut eb, 0.5) < 1e-6);
     assert!(percentile(&mut ex, 0.99) < 1e-4 && percentile(&mut eb, 0.99) < 1e-4);
     assert!(percentile(&mut eu, 0.5) < 1e-5);
@@ -410,24 +410,33 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     // their kinks are linearly dependent on the free thrusts (a singular KKT
     // system; measured 45 of 9991, most of them saturated).
     assert!(no_exact * 100 <= total, "no exact solution for {no_exact}");
-    // Against it (measured): Riccati within 1e-6 in 8611 of 9946 QPs, Clarabel
-    // in 7691. Riccati's median is rounding (1e-12) in the mild, degenerate-B
-    // and weakly active kinds, where the crossover to the active-set Newton
-    // ends on the face's exact optimum (Clarabel 2e-7 to 1e-6 there); where
-    // the velocity slacks are active (saturated, box violated) the crossover
-    // does not apply (it does not model the velocity box), and Riccati's
-    // interior point stops 2e-7 from it at the median, Clarabel's 3e-8, both
-    // 1e-4 at p99. So the median is asserted at 1e-9 (a crossover that stopped
-    // answering takes it to the interior point's 1e-7), the share within 1e-6
-    // at 85 % and above Clarabel's, and the p99 at 2e-4 (measured 4.0e-5 and
-    // 3.8e-5; a wrong gradient or a dropped constraint moves the solution by
-    // 1e-3 and more).
-    assert!(pct(false, 0, 0.5) < 1e-9 && pct(false, 1, 0.5) < 1e-9);
+    // Against it (measured): Riccati within 1e-6 in 9772 of 9978 QPs, Clarabel
+    // in 7714. Riccati's median is rounding (1e-12 and below) in every kind:
+    // the crossover to the active-set Newton, or the polish of the interior
+    // point's answer, ends on the face's exact optimum, velocity rows on or
+    // beyond their bound included (Clarabel 3e-8 to 1e-6 at the median).
+    // Without the velocity rows in the Newton the saturated and box-violated
+    // medians were 2.7e-7 and 1.6e-7, and without the polish 2.5e-7 and
+    // 1.5e-7 (the crossover alone rarely reaches those faces). So the median
+    // is asserted at 1e-9 per kind, the share within 1e-6 at 97 % and above
+    // Clarabel's, and the p99 at 2e-5 (measured 3.1e-6 and 3.0e-6; a wrong
+    // gradient or a dropped constraint moves the solution by 1e-3 and more).
+    for (kind, v) in &to_exact {
+        let (x, b) = (
+            pair_percentile(v, false, 0, 0.5),
+            pair_percentile(v, false, 1, 0.5),
+        );
+        assert!(
+            x < 1e-9 && b < 1e-9,
+            "{:?}: median {x:.1e} {b:.1e}",
+            KINDS[*kind]
+        );
+    }
     assert!(
-        ours * 100 >= total * 85 && ours > theirs,
+        ours * 100 >= total * 97 && ours > theirs,
         "Riccati {ours}, Clarabel {theirs} of {total} within 1e-6"
     );
-    assert!(pct(false, 0, 0.99) < 2e-4 && pct(false, 1, 0.99) < 2e-4);
+    assert!(pct(false, 0, 0.99) < 2e-5 && pct(false, 1, 0.99) < 2e-5);
 }
 
 /// A percentile of one metric of [`differences`] over pairs, of the Riccati
@@ -1071,12 +1080,14 @@ fn riccati_matches_the_exact_solution_of_box_qps() {
 /// exact solution); where it does not, the interior point goes on
 /// from the iterate it had, so its answer and iteration count are bit for bit
 /// those of the interior point alone (a restore that missed a field, or
-/// residuals left stale, would change them).
+/// residuals left stale, would change them), unless the polish of that
+/// answer verifies, which is then the exact solution too; a polish that does
+/// not verify leaves the answer bit for bit as it was, likewise.
 #[test]
 fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
     let model = Uuv::default();
     let mut rng = Rng(0x5eed_c0ff_ee00_0001);
-    let (mut verified, mut failed) = (0, 0);
+    let (mut verified, mut failed, mut polished) = (0, 0, 0);
     let mut close = Vec::new();
     for case in 0..1500 {
         let n = 1 + rng.below(30);
@@ -1091,6 +1102,12 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
         let (mut sp, mut sc) = (QpSolution::new(n), QpSolution::new(n));
         let op = plain.solve(&d, &mut sp);
         let oc = crossing.solve(&d, &mut sc);
+        let exact_within = |sc: &QpSolution, tol: f64| {
+            let exact =
+                exact_qp(&d, sc).unwrap_or_else(|| panic!("case {case}: no exact solution"));
+            let e = differences(&d, sc, &exact);
+            assert!(e[0] < tol && e[1] < tol, "case {case}: {e:?} from exact");
+        };
         if crossing.crossover_solves() == 1 {
             verified += 1;
             assert!(op.solved(), "case {case}: {op:?}");
@@ -1102,12 +1119,13 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
             assert!(viol(&d, &sc) < 1e-9, "case {case}: violation");
             let e = differences(&d, &sc, &sp);
             close.push(e[0].max(e[1]));
-            // And it is the exact solution (measured: all 722 within 1e-11;
-            // 1e-9 is rounding with room, a wrong face is off by 1e-3 and more).
-            let exact =
-                exact_qp(&d, &sc).unwrap_or_else(|| panic!("case {case}: no exact solution"));
-            let e = differences(&d, &sc, &exact);
-            assert!(e[0] < 1e-9 && e[1] < 1e-9, "case {case}: {e:?} from exact");
+            // And it is the exact solution (measured: all within 1e-11; 1e-9
+            // is rounding with room, a wrong face is off by 1e-3 and more).
+            exact_within(&sc, 1e-9);
+        } else if crossing.polish_solves() == 1 {
+            polished += 1;
+            assert_eq!(oc.status, QpStatus::Solved, "case {case}");
+            exact_within(&sc, 1e-9);
         } else {
             failed += usize::from(crossing.crossover_tries() == 1);
             assert_eq!(oc, op, "case {case}");
@@ -1116,12 +1134,14 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
     }
     let (median, p99) = (percentile(&mut close, 0.5), percentile(&mut close, 0.99));
     eprintln!(
-        "crossover verified in {verified}, tried and not verified in {failed} of 1500; \
+        "of 1500: crossover verified in {verified}; the answer polished in {polished}; \
+         crossover tried, not verified, and the answer left as it was in {failed}; \
          difference from the interior point: median {median:.1e}, p99 {p99:.1e}"
     );
-    // Both branches are exercised (measured: 722 verified, 12 not; dropping
-    // the restore or the residuals' recompute fails the second at case 50).
+    // Every branch is exercised (measured: 869 verified, 587 polished, 40
+    // left; dropping the crossover's or the polish's restore fails the last).
     assert!(verified >= 500, "{verified} verified");
+    assert!(polished >= 200, "{polished} polished");
     assert!(failed >= 5, "{failed} failed");
     // The two answers are one optimum reached two ways: measured median 7e-7,
     // p99 2e-5, max 1.2e-4 (a DegenerateB QP whose objectives agree to 2e-9:

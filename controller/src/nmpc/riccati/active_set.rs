@@ -1,16 +1,19 @@
 //! Active-set Newton for a QP that differs from the last one solved by one SQP
 //! step: the thrust bounds active at the last solution are held as equalities
-//! (their columns eliminated from B), the terminal cone is taken in one of its
-//! three regimes ([`Cone`]), and the equality-constrained QP is solved by
-//! Riccati passes. The result is accepted only if it meets the QP's optimality
-//! conditions (free thrusts inside their box, the held ones' multipliers of the
-//! right sign, velocity box inactive, the cone's regime consistent); the set is
-//! corrected a few times, else the caller runs the interior point.
+//! (their columns eliminated from B), each velocity-box row and the terminal
+//! cone are taken in one of their three regimes (inside; on the bound with a
+//! zero slack, an equality of `equalities`; beyond it, the slack's smooth
+//! cost), and the equality-constrained QP is solved by Riccati passes. The
+//! result is accepted only if it meets the QP's optimality conditions (free
+//! thrusts inside their box, the held ones' multipliers of the right sign,
+//! each row's and the cone's regime consistent with its value or multiplier);
+//! the set is corrected a few times, else the caller runs the interior point.
 
 use super::cache::RiccatiCache;
+use super::equalities::{Equalities, Equality, Held, MAX_EQUALITIES};
 use super::{Mat8, Mat86};
 use crate::model::State;
-use crate::nmpc::qp::{QpData, VEL};
+use crate::nmpc::qp::{QpData, Velocity, VEL};
 use crate::thrusters::Thrust;
 
 /// The terminal cone `|e| <= r + s`, `e = W (c - x_N)`, with its slack's cost
@@ -33,39 +36,58 @@ pub enum Cone {
 pub struct ActiveSet {
     /// Per stage and thruster: 1 at the upper bound, -1 at the lower, 0 free.
     pub thrust: Vec<[i8; 6]>,
+    /// Per stage k = 1..=N (at k - 1) and velocity component: 0 inside the
+    /// box, 1 / -1 on the upper / lower bound with a zero slack (a solution
+    /// needs its multiplier in `[0, box_l1]`), 2 / -2 beyond it (slack
+    /// positive).
+    pub vel: Vec<[i8; 4]>,
     /// The terminal cone's regime (on the boundary with its last multiplier).
     pub cone: Cone,
     /// Whether the set describes a solution (the last solve's).
     pub ready: bool,
+    /// The multipliers of the velocity rows on their bound, of the last step.
+    vel_mult: Vec<Velocity>,
     /// Scratch: B with the held columns zeroed, and its column masks.
     b_free: Vec<Mat86>,
     mask_b_free: Vec<[u8; 6]>,
-    /// Scratch, cone on its boundary: the step with the cone's multiplier zero
-    /// (thrust, states, dynamics multipliers), kept while a second Riccati
-    /// pass gives the step per unit multiplier.
-    step_u: Vec<Thrust>,
-    step_x: Vec<State>,
-    step_y: Vec<State>,
+    /// Scratch: the rows held as equalities in a step.
+    eq: Equalities,
 }
 
 impl ActiveSet {
     /// Everything free, the cone inactive: the set of an unconstrained solution.
     pub fn clear(&mut self) {
         self.thrust.iter_mut().for_each(|t| *t = [0; 6]);
+        self.vel.iter_mut().for_each(|v| *v = [0; 4]);
         self.cone = Cone::Inactive;
+    }
+
+    /// Whether the set holds thrust bounds alone (no velocity row, cone inactive).
+    pub fn on_thrust_bounds(&self) -> bool {
+        self.cone == Cone::Inactive && self.vel.iter().all(|v| *v == [0; 4])
     }
 
     pub fn new(n: usize) -> Self {
         Self {
             thrust: vec![[0; 6]; n],
+            vel: vec![[0; 4]; n],
             cone: Cone::Inactive,
             ready: false,
+            vel_mult: vec![Velocity::zeros(); n],
             b_free: vec![Mat86::zeros(); n],
             mask_b_free: vec![[0; 6]; n],
-            step_u: vec![Thrust::zeros(); n],
-            step_x: vec![State::zeros(); n + 1],
-            step_y: vec![State::zeros(); n],
+            eq: Equalities::new(n),
         }
+    }
+}
+
+/// A velocity row's excess over its bound, `v - v_ub` for `held` > 0 and
+/// `v_lb - v` for `held` < 0, and the sign of its gradient in `v`.
+fn excess(d: &QpData, j: usize, c: usize, v: f64, held: i8) -> (f64, f64) {
+    if held > 0 {
+        (v - d.v_ub[j][c], 1.0)
+    } else {
+        (d.v_lb[j][c] - v, -1.0)
     }
 }
 
@@ -91,14 +113,29 @@ fn cone_norm(d: &QpData, xn: &State) -> Option<(f64, State, Mat8)> {
     Some((ne, -w.component_mul(&eh), hess))
 }
 
+impl ActiveSet {
+    /// The multipliers of the rows of the last equality step, handed to the
+    /// cone's regime and the velocity rows they belong to.
+    fn take_multipliers(&mut self) {
+        for (row, nu) in self.eq.rows.iter().zip(&self.eq.mult) {
+            match row.held {
+                Held::Cone => self.cone = Cone::Boundary { mult: *nu },
+                Held::Velocity { stage, comp } => self.vel_mult[stage - 1][comp] = *nu,
+            }
+        }
+    }
+}
+
 impl RiccatiCache {
     /// The active set of the interior-point solution in `pt`: a bound is active
     /// where its multiplier exceeds its slack (a warm `reset_point` keeps both); the
     /// cone on its boundary where its multiplier exceeds its slack with the
-    /// terminal slack zero, starting from that multiplier. False where a
-    /// velocity row is active: the Newton here does not model the box.
+    /// terminal slack zero, starting from that multiplier, and a velocity row
+    /// likewise. False where more rows are on their bounds than the Newton
+    /// holds ([`MAX_EQUALITIES`]).
     pub fn guess_active_set(&self, set: &mut ActiveSet) -> bool {
-        self.guess_active_set_at(set, self.pt.st > 1e-9)
+        let pt = &self.pt;
+        self.guess_active_set_at(set, pt.st > 1e-9, |j, c| pt.sv[j][c] > 1e-9)
     }
 
     /// As [`RiccatiCache::guess_active_set`], from an iterate the interior
@@ -106,15 +143,25 @@ impl RiccatiCache {
     /// there, so the terminal slack counts as positive where it exceeds its
     /// sign row's multiplier taken relative to that one's scale `l1` (the
     /// multiplier is `l1` with the slack zero and the cone inactive, and tends
-    /// to zero with the slack positive).
+    /// to zero with the slack positive), and a velocity slack likewise.
     pub fn guess_active_set_midway(&self, d: &QpData, set: &mut ActiveSet) -> bool {
         let pt = &self.pt;
-        self.guess_active_set_at(set, pt.st0 * d.term_l1.max(1.0) > pt.zt0)
+        let box_l1 = d.box_l1.max(1.0);
+        self.guess_active_set_at(set, pt.st0 * d.term_l1.max(1.0) > pt.zt0, |j, c| {
+            pt.sv[j][c] * box_l1 > pt.zb[j][8 + c]
+        })
     }
 
-    /// The thrust and cone guesses of both, the terminal slack's sign given.
-    fn guess_active_set_at(&self, set: &mut ActiveSet, slack_positive: bool) -> bool {
+    /// The guesses of both, the terminal slack's sign and the velocity slacks'
+    /// (stage index, component) given.
+    fn guess_active_set_at(
+        &self,
+        set: &mut ActiveSet,
+        slack_positive: bool,
+        box_slack_positive: impl Fn(usize, usize) -> bool,
+    ) -> bool {
         let pt = &self.pt;
+        let mut rows = 0;
         for k in 0..self.n {
             let (s, z) = (&pt.su[k], &pt.zu[k]);
             for i in 0..6 {
@@ -127,9 +174,24 @@ impl RiccatiCache {
                 };
             }
             let (s, z) = (&pt.sb[k], &pt.zb[k]);
-            if (0..8).any(|r| z[r] > s[r]) {
-                return false;
+            for c in 0..4 {
+                let side = if z[c] > s[c] {
+                    1
+                } else if z[4 + c] > s[4 + c] {
+                    -1
+                } else {
+                    0
+                };
+                set.vel[k][c] = if side != 0 && box_slack_positive(k, c) {
+                    2 * side
+                } else {
+                    side
+                };
+                rows += usize::from(side != 0 && set.vel[k][c] == side);
             }
+        }
+        if rows >= MAX_EQUALITIES {
+            return false;
         }
         // zc[0] is the multiplier of |e| <= r + s (with the slack's, l1).
         set.cone = if slack_positive {
@@ -166,6 +228,7 @@ impl RiccatiCache {
                 };
             }
         }
+        set.vel.iter_mut().for_each(|v| *v = [0; 4]);
         set.cone = Cone::Inactive;
     }
 
@@ -188,14 +251,24 @@ impl RiccatiCache {
             if !self.newton_on_set(d, set, &mut factorisations, from_point)? {
                 return None;
             }
-            if self.correct_set(d, set)? {
+            if self.correct_set(d, set) {
                 // Optimal on this set.
                 self.pt.st = if set.cone == Cone::Penalty {
                     d.terminal_error(&self.pt.x[self.n]).norm() - d.term_radius
                 } else {
                     0.0
                 };
-                self.pt.sv.iter_mut().for_each(|v| v.fill(0.0));
+                // The velocity slacks: the excess of the rows beyond their bound.
+                for (j, held) in set.vel.iter().enumerate() {
+                    for (c, h) in held.iter().enumerate() {
+                        self.pt.sv[j][c] = if h.abs() == 2 {
+                            let v = self.pt.x[j + 1][VEL + c];
+                            excess(d, j, c, v, *h).0.max(0.0)
+                        } else {
+                            0.0
+                        };
+                    }
+                }
                 return Some(factorisations);
             }
         }
@@ -232,16 +305,26 @@ impl RiccatiCache {
                 }
             }
         }
-        // The states' Hessian is the data's on every step (no state row is held).
+        // The states' Hessian: the data's, with the slack's curvature `2 l2`
+        // on each velocity row beyond its bound (the terminal stage's in `P_N`
+        // below). Without such a row the factors depend on the thrust set alone.
         self.q_red.copy_from_slice(&d.q_diag);
+        let mut smooth = true;
+        for k in 1..n {
+            for c in 0..4 {
+                if set.vel[k - 1][c].abs() == 2 {
+                    self.q_red[k][VEL + c] += 2.0 * d.box_l2;
+                    smooth = false;
+                }
+            }
+        }
+        smooth &= set.vel[n - 1].iter().all(|h| h.abs() != 2);
         for _ in 0..MAX_NEWTON {
             self.held_stage_terms(d, set);
             let xn = self.pt.x[n];
             let mut pn = Mat8::from_diagonal(&d.q_diag[n]);
             let mut gn = d.q_diag[n].component_mul(&xn) + d.q_lin[n];
-            // On the boundary: the norm's gradient and the gap |e| - r (finite:
-            // `cone_norm` checked the norm).
-            let mut boundary = None;
+            set.eq.rows.clear();
             if set.cone != Cone::Inactive {
                 let (ne, g, hess) = cone_norm(d, &xn)?;
                 let s = ne - d.term_radius;
@@ -255,12 +338,22 @@ impl RiccatiCache {
                         pn += hess * z + g * g.transpose() * (2.0 * d.term_l2);
                     }
                     Cone::Boundary { mult } => {
-                        // The Lagrangian's Hessian at the last multiplier.
+                        // The Lagrangian's Hessian at the last multiplier; the
+                        // row is the norm's gradient and the gap |e| - r
+                        // (finite: `cone_norm` checked the norm).
                         pn += hess * mult.max(0.0);
-                        boundary = Some((g, s));
+                        set.eq.push(Equality {
+                            held: Held::Cone,
+                            stage: n,
+                            a: g,
+                            gap: s,
+                        });
                     }
                     Cone::Inactive => {}
                 }
+            }
+            if !self.velocity_rows(d, set, &mut pn, &mut gn) {
+                return None;
             }
             self.p_mat[n] = pn;
             self.p_vec[n] = gn;
@@ -270,17 +363,19 @@ impl RiccatiCache {
             // inactive, so `P_N` is the weight's): the factors are still those.
             let reuse = d.jacobians_kept
                 && set.cone == Cone::Inactive
+                && smooth
                 && self.factored_on_set
                 && self.factored_held == set.thrust;
-            let ok = reuse || self.factor(d);
-            if ok && !reuse && set.cone == Cone::Inactive {
+            let mut ok = reuse || self.factor(d);
+            if ok && !reuse && set.cone == Cone::Inactive && smooth {
                 self.factored_on_set = true;
                 self.factored_held.copy_from_slice(&set.thrust);
             }
             if ok {
                 self.riccati_pass(d);
-                if let Some((g, gap)) = boundary {
-                    self.boundary_step(d, set, &g, gap);
+                if !set.eq.rows.is_empty() {
+                    ok = self.equality_step(d, &mut set.eq);
+                    set.take_multipliers();
                 }
             }
             std::mem::swap(&mut self.b, &mut set.b_free);
@@ -344,39 +439,57 @@ impl RiccatiCache {
         }
     }
 
-    /// With the cone on its boundary, after the pass of one Newton step (its
-    /// direction in `dir`, the cone's multiplier taken as zero): the step is
-    /// affine in the multiplier `nu` (terminal gradient `+ nu g`, `g` the
-    /// norm's gradient), so a second pass on the same factors with `g` alone
-    /// gives the step per unit `nu`, and `nu` is chosen so that the step meets
-    /// the linearised equality `gap + g' dx_N = 0`. Leaves the combined step in
-    /// `dir` and `nu` in `set.cone` (non-finite where `g' dx_N(g) = 0`; the
-    /// caller's finiteness check of the step catches it).
-    fn boundary_step(&mut self, d: &QpData, set: &mut ActiveSet, g: &State, gap: f64) {
+    /// The velocity rows of `set` at `pt` into one Newton step's terms: a row
+    /// beyond its bound adds its slack's gradient `l1 + 2 l2 t` to its state's
+    /// (and on the terminal stage its curvature to `pn`), a row on its bound
+    /// is an equality. False where more rows are held than [`MAX_EQUALITIES`].
+    fn velocity_rows(
+        &mut self,
+        d: &QpData,
+        set: &mut ActiveSet,
+        pn: &mut Mat8,
+        gn: &mut State,
+    ) -> bool {
         let n = self.n;
-        set.step_u.copy_from_slice(&self.dir.u);
-        set.step_x.copy_from_slice(&self.dir.x);
-        set.step_y.copy_from_slice(&self.dir.y);
-        self.g_u.iter_mut().for_each(|v| v.fill(0.0));
-        self.g_x.iter_mut().for_each(|v| v.fill(0.0));
-        self.res.y.iter_mut().for_each(|v| v.fill(0.0));
-        self.p_vec[n] = *g;
-        self.riccati_pass(d);
-        let nu = -(gap + g.dot(&set.step_x[n])) / g.dot(&self.dir.x[n]);
-        for k in 0..n {
-            self.dir.u[k] = set.step_u[k] + self.dir.u[k] * nu;
-            self.dir.x[k + 1] = set.step_x[k + 1] + self.dir.x[k + 1] * nu;
-            self.dir.y[k] = set.step_y[k] + self.dir.y[k] * nu;
+        for k in 1..=n {
+            for c in 0..4 {
+                let held = set.vel[k - 1][c];
+                if held == 0 {
+                    continue;
+                }
+                let (t, sign) = excess(d, k - 1, c, self.pt.x[k][VEL + c], held);
+                if held.abs() == 2 {
+                    let grad = sign * (d.box_l1 + 2.0 * d.box_l2 * t);
+                    if k == n {
+                        gn[VEL + c] += grad;
+                        pn[(VEL + c, VEL + c)] += 2.0 * d.box_l2;
+                    } else {
+                        self.g_x[k][VEL + c] += grad;
+                    }
+                    continue;
+                }
+                let mut a = State::zeros();
+                a[VEL + c] = sign;
+                let row = Equality {
+                    held: Held::Velocity { stage: k, comp: c },
+                    stage: k,
+                    a,
+                    gap: t,
+                };
+                if !set.eq.push(row) {
+                    return false;
+                }
+            }
         }
-        set.cone = Cone::Boundary { mult: nu };
+        true
     }
 
     /// Check the optimality conditions at `pt` on `set`; true if they hold,
     /// else the set is corrected (violated bounds held, wrong-signed ones
-    /// freed, the cone moved to the regime its position or multiplier calls
-    /// for) and false returned; `None` where the velocity box would bind (not
-    /// modelled here).
-    fn correct_set(&self, d: &QpData, set: &mut ActiveSet) -> Option<bool> {
+    /// freed, each velocity row and the cone moved to the regime its value or
+    /// multiplier calls for; a row held on its bound that is not on it, left
+    /// out of the step as dependent, by its value) and false returned.
+    fn correct_set(&self, d: &QpData, set: &mut ActiveSet) -> bool {
         let n = self.n;
         let pt = &self.pt;
         let mut ok = true;
@@ -410,11 +523,35 @@ impl RiccatiCache {
                     _ => {}
                 }
             }
-            let x: &State = &pt.x[k + 1];
+            // The velocity rows (m/s and rad/s, O(1)), their multipliers in
+            // the cost's units, with the same relative room.
+            let l1 = d.box_l1;
             for c in 0..4 {
-                let v = x[VEL + c];
-                if !(v <= d.v_ub[k][c] && v >= d.v_lb[k][c]) {
-                    return None;
+                let v = pt.x[k + 1][VEL + c];
+                let held = set.vel[k][c];
+                let room = tol * (1.0 + d.v_ub[k][c].abs().max(d.v_lb[k][c].abs()));
+                let moved = match held {
+                    0 if v > d.v_ub[k][c] + room => 1,
+                    0 if v < d.v_lb[k][c] - room => -1,
+                    1 | -1 => {
+                        let t = excess(d, k, c, v, held).0;
+                        let mult = set.vel_mult[k][c];
+                        // Off its bound (left out as dependent) by its value,
+                        // else by its multiplier's range.
+                        if t > room || (t >= -room && mult > l1 + tol * (1.0 + l1)) {
+                            2 * held
+                        } else if t < -room || mult < -tol * (1.0 + mult.abs()) {
+                            0
+                        } else {
+                            held
+                        }
+                    }
+                    2 | -2 if excess(d, k, c, v, held).0 <= 0.0 => held / 2,
+                    _ => held,
+                };
+                if moved != held {
+                    set.vel[k][c] = moved;
+                    ok = false;
                 }
             }
         }
@@ -422,9 +559,13 @@ impl RiccatiCache {
         // with the same relative room as the thrusts'.
         let ne = d.terminal_error(&pt.x[n]).norm();
         let (r, l1) = (d.term_radius, d.term_l1);
+        // On the boundary but off it: left out of the step as dependent.
+        let off = tol * (1.0 + r);
         let moved = match set.cone {
             Cone::Inactive if ne > r * (1.0 + tol) => Cone::Boundary { mult: 0.0 },
             Cone::Penalty if ne <= r => Cone::Boundary { mult: l1 },
+            Cone::Boundary { .. } if ne > r + off => Cone::Penalty,
+            Cone::Boundary { .. } if ne < r - off => Cone::Inactive,
             Cone::Boundary { mult } if mult < -tol * (1.0 + mult.abs()) => Cone::Inactive,
             Cone::Boundary { mult } if mult > l1 + tol * (1.0 + l1) => Cone::Penalty,
             held => held,
@@ -433,6 +574,6 @@ impl RiccatiCache {
             set.cone = moved;
             ok = false;
         }
-        Some(ok)
+        ok
     }
 }

@@ -26,7 +26,13 @@
 //!   fall below `CROSSOVER_TOL` (1e-4) hands over once to the Newton, on the set its
 //!   iterate suggests and starting from that iterate (the crossover); the
 //!   Newton's answer, verified, is the exact solution on that face, and where
-//!   it does not verify the interior point goes on from where it was.
+//!   it does not verify the interior point goes on from where it was. Its
+//!   answer, solved or almost solved, is then polished the same way, on the
+//!   set it holds active; where that does not verify it stands as it was.
+//! - The Newton holds thrust bounds, velocity-box rows on their bound (with a
+//!   zero slack, equalities by a Schur complement on their multipliers:
+//!   `equalities`) or beyond it (the slack's quadratic cost), and the cone in
+//!   one of its three regimes.
 //! - Where the data says its matrices are the last QP's (`QpData::jacobians_kept`,
 //!   the SQP's adjoint iterations), a Newton that starts on the last solution's
 //!   set with the cone inactive reuses that set's factorisation: bit for bit
@@ -44,6 +50,7 @@ mod active_set;
 mod cache;
 mod chol6;
 mod engine;
+mod equalities;
 mod soc;
 mod solver;
 mod sparse;

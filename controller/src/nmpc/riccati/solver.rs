@@ -2,7 +2,7 @@
 //! without the homogeneous embedding: with the slacks every QP is feasible),
 //! with an iteration cap and checks for non-finite numbers and stalls.
 
-use super::active_set::{ActiveSet, Cone};
+use super::active_set::ActiveSet;
 use super::cache::{Point, RiccatiCache};
 use super::engine::Rhs;
 use super::sparse;
@@ -49,13 +49,14 @@ pub struct RiccatiQp {
     /// ([`NmpcSettings::first_qp_active_set`]).
     first_active_set: bool,
     set: ActiveSet,
-    /// The interior point's iterate, kept while a crossover is tried.
+    /// The interior point's iterate, kept while a crossover or a polish is tried.
     saved: Point,
     /// QPs solved by the active-set Newton since construction, of those the
-    /// ones its crossover from the interior point solved, and the crossovers
-    /// tried.
+    /// ones its crossover from the interior point solved and the ones its
+    /// polish of the interior point's answer solved, and the crossovers tried.
     active_set_solves: u64,
     crossover_solves: u64,
+    polish_solves: u64,
     crossover_tries: u64,
 }
 
@@ -81,15 +82,16 @@ impl RiccatiQp {
             saved: Point::new(n),
             active_set_solves: 0,
             crossover_solves: 0,
+            polish_solves: 0,
             crossover_tries: 0,
         }
     }
 
     /// Whether the last solve ended on an active set that holds thrust bounds
-    /// alone (the Newton's, verified, or the QP without inequalities): the
-    /// velocity box and the terminal cone inactive at its solution.
+    /// alone (the Newton's, verified, or the QP without inequalities): no
+    /// velocity row held and the terminal cone inactive at its solution.
     pub fn solved_on_thrust_bounds(&self) -> bool {
-        self.set.ready && self.set.cone == Cone::Inactive
+        self.set.ready && self.set.on_thrust_bounds()
     }
 
     /// QPs solved by the active-set Newton since construction.
@@ -100,6 +102,12 @@ impl RiccatiQp {
     /// Of [`RiccatiQp::active_set_solves`], those the crossover solved.
     pub fn crossover_solves(&self) -> u64 {
         self.crossover_solves
+    }
+
+    /// Of [`RiccatiQp::active_set_solves`], the interior point's answers
+    /// the Newton polished.
+    pub fn polish_solves(&self) -> u64 {
+        self.polish_solves
     }
 
     /// Crossovers tried since construction (verified or not).
@@ -163,13 +171,40 @@ impl RiccatiQp {
             return None;
         }
         self.crossover_tries += 1;
+        let outcome = self.newton_from_point(data, sol)?;
+        self.crossover_solves += 1;
+        Some(outcome)
+    }
+
+    /// The interior point's answer (solved or almost solved) polished: the
+    /// active-set Newton on the set the answer holds active, from it. Where
+    /// that verifies it is the face's exact optimum, else `None` with the
+    /// answer and its residuals as they were. (An interior point fixes its
+    /// primal point only to about the square root of its gap where
+    /// complementarity is weak, and with a velocity slack active, whose
+    /// multipliers are of `box_l1` = 1e6, its relative gap stalls near 5e-10
+    /// and ends almost solved: 2e-7 from the exact solution at the median of
+    /// the random saturated QPs, against 1e-15 polished.)
+    fn polish(&mut self, data: &QpData, sol: &mut QpSolution) -> Option<QpOutcome> {
+        if !self.cache.guess_active_set(&mut self.set) {
+            return None;
+        }
+        let outcome = self.newton_from_point(data, sol)?;
+        self.polish_solves += 1;
+        Some(outcome)
+    }
+
+    /// The Newton on the set just guessed into `set`, from the interior
+    /// point's point in `cache.pt`: the solution where it verifies, else
+    /// `None` with the point and its residuals restored and no set ready.
+    fn newton_from_point(&mut self, data: &QpData, sol: &mut QpSolution) -> Option<QpOutcome> {
         self.saved.assign(&self.cache.pt);
         if let Some(outcome) = self.solve_on_set(data, sol, true) {
-            self.crossover_solves += 1;
             return Some(outcome);
         }
         self.cache.pt.assign(&self.saved);
         self.cache.residuals(data);
+        self.set.ready = false;
         None
     }
 
@@ -283,7 +318,13 @@ impl RiccatiQp {
         let mut acceptable = false;
         let loose = 1e3 * self.tol;
         let mut crossed = false;
-        let fail = |this: &Self, sol: &mut QpSolution, acceptable: bool, it: u32| {
+        let fail = |this: &mut Self, sol: &mut QpSolution, acceptable: bool, it: u32| {
+            if acceptable && this.active_set {
+                if let Some(mut outcome) = this.polish(data, sol) {
+                    outcome.iterations += it;
+                    return outcome;
+                }
+            }
             if acceptable {
                 this.write(data, sol);
                 QpOutcome {
@@ -309,6 +350,12 @@ impl RiccatiQp {
             // The stopping test's measure: residuals and relative gap.
             let worst = pres.max(dres).max(gap / cost.abs().max(1.0));
             if worst <= self.tol {
+                if self.active_set {
+                    if let Some(mut outcome) = self.polish(data, sol) {
+                        outcome.iterations += it;
+                        return outcome;
+                    }
+                }
                 self.warm_ready = true;
                 self.write(data, sol);
                 return QpOutcome {
@@ -356,11 +403,7 @@ impl RiccatiQp {
             c.step(a);
         }
         if acceptable {
-            self.write(data, sol);
-            return QpOutcome {
-                status: QpStatus::AlmostSolved,
-                iterations: self.max_iter,
-            };
+            return fail(self, sol, true, self.max_iter);
         }
         QpOutcome {
             status: QpStatus::MaxIterations,
