@@ -8,7 +8,7 @@ mod common;
 use common::{case_one_plan, off_reference};
 use controller::docking::{ControllerKind, DockingController};
 use controller::nmpc::{
-    min_horizon_everywhere, Nmpc, NmpcSettings, QpSolverKind, MIN_HORIZON_ALWAYS,
+    min_horizon_everywhere, Nmpc, NmpcSettings, QpSolverKind, SolveInfo, MIN_HORIZON_ALWAYS,
 };
 use controller::scenario::Scenario;
 use controller::{State, Thrust, Uuv};
@@ -43,6 +43,53 @@ fn allocated() -> usize {
     BYTES.with(|b| b.get())
 }
 
+/// One solve at `tick`, asserting that it hands nothing to Clarabel (which
+/// allocates) and, after the first tick (which may touch lazily initialised
+/// state), allocates nothing; `what` names the case.
+fn solve_allocating_nothing(
+    nmpc: &mut Nmpc,
+    x: &State,
+    u: &Thrust,
+    shift: usize,
+    tick: usize,
+    what: &str,
+) -> SolveInfo {
+    let before = allocated();
+    let info = nmpc.solve(x, u, shift).unwrap();
+    let bytes = allocated() - before;
+    assert_eq!(
+        info.qp_fallbacks, 0,
+        "{what} tick {tick}: a fallback (Clarabel allocates)"
+    );
+    if tick > 0 {
+        assert_eq!(bytes, 0, "{what} tick {tick}: {bytes} bytes");
+    }
+    info
+}
+
+/// A nominal closed loop of `ticks` solves at 0.01 s along Case I's plan from
+/// `off_reference` at 2 s, each by [`solve_allocating_nothing`]; `each` sees
+/// every solve's info and the state it leads to.
+fn nominal_loop(
+    nmpc: &mut Nmpc,
+    ticks: usize,
+    what: &str,
+    mut each: impl FnMut(&SolveInfo, &State),
+) {
+    let (plan, uuv) = (case_one_plan(), Uuv::default());
+    let mut x = off_reference(&plan, 2.0);
+    let mut u = Thrust::zeros();
+    for tick in 0..ticks {
+        let t = 2.0 + 0.01 * tick as f64;
+        nmpc.sample_references(t, |s| plan.reference(s));
+        let shift = usize::from(tick > 0);
+        let info = solve_allocating_nothing(nmpc, &x, &u, shift, tick, what);
+        u = nmpc.planned_thrust()[0];
+        x = uuv.rk4(&x, &u, &Default::default(), 0.01);
+        each(&info, &x);
+    }
+}
+
 #[test]
 fn riccati_sqp_solve_allocates_nothing() {
     let plan = case_one_plan();
@@ -75,20 +122,8 @@ fn riccati_sqp_solve_allocates_nothing() {
             let t = 5.0 + 0.01 * tick as f64;
             let x = off_reference(&plan, t);
             nmpc.sample_references(t, |s| plan.reference(s));
-            let before = allocated();
-            let info = nmpc.solve(&x, &u, 1).unwrap();
-            let bytes = allocated() - before;
-            assert_eq!(
-                info.qp_fallbacks, 0,
-                "N = {horizon} tick {tick}: a fallback (Clarabel allocates)"
-            );
-            // The first solve may touch lazily initialised state; after it, none.
-            if tick > 0 {
-                assert_eq!(
-                    bytes, 0,
-                    "N = {horizon} rti {rti} tick {tick}: {bytes} bytes"
-                );
-            }
+            let what = format!("N = {horizon} rti {rti}");
+            let info = solve_allocating_nothing(&mut nmpc, &x, &u, 1, tick, &what);
             by_active_set += info.qp_active_set;
             u = nmpc.planned_thrust()[0];
         }
@@ -106,28 +141,15 @@ fn riccati_sqp_solve_allocates_nothing() {
 /// offset, where every solve's third iteration keeps the Jacobians.
 #[test]
 fn adjoint_iterations_allocate_nothing() {
-    let plan = case_one_plan();
-    let uuv = Uuv::default();
     let settings = NmpcSettings {
         horizon: 100,
         ..Default::default()
     };
-    let mut nmpc = Nmpc::new(settings, uuv.clone()).unwrap();
-    let mut x = off_reference(&plan, 2.0);
-    let (mut u, mut adjoint) = (Thrust::zeros(), 0);
-    for tick in 0..30 {
-        let t = 2.0 + 0.01 * tick as f64;
-        nmpc.sample_references(t, |s| plan.reference(s));
-        let before = allocated();
-        let info = nmpc.solve(&x, &u, usize::from(tick > 0)).unwrap();
-        let bytes = allocated() - before;
-        if tick > 0 {
-            assert_eq!(bytes, 0, "tick {tick}: {bytes} bytes");
-        }
-        adjoint += info.adjoint_iterations;
-        u = nmpc.planned_thrust()[0];
-        x = uuv.rk4(&x, &u, &Default::default(), 0.01);
-    }
+    let mut nmpc = Nmpc::new(settings, Uuv::default()).unwrap();
+    let mut adjoint = 0;
+    nominal_loop(&mut nmpc, 30, "adjoint", |info, _| {
+        adjoint += info.adjoint_iterations
+    });
     // Measured: one per solve.
     assert!(adjoint >= 25, "{adjoint} adjoint iterations");
 }
@@ -188,4 +210,35 @@ fn closed_loop_ticks_allocate_nothing() {
             assert_eq!(law, 0, "{kind:?}");
         }
     }
+}
+
+/// With the velocity box binding (its surge bound, 0.1 m/s, below the plan's
+/// speed, 0.15-0.29 m/s over these ticks), the active-set Newton holds the surge
+/// rows on their bound and polishes the interior point's answers: that
+/// allocates nothing either.
+#[test]
+fn velocity_rows_in_the_newton_allocate_nothing() {
+    let defaults = NmpcSettings::default();
+    let mut velocity_bounds = defaults.velocity_bounds;
+    velocity_bounds[0] = 0.1;
+    let settings = NmpcSettings {
+        velocity_bounds,
+        ..defaults
+    };
+    let mut nmpc = Nmpc::new(settings, Uuv::default()).unwrap();
+    let (mut polished, mut newton, mut held) = (0, 0, 0);
+    nominal_loop(&mut nmpc, 60, "velocity rows", |info, x| {
+        polished += info.qp_polished;
+        newton += info.qp_active_set;
+        // On the bound with a zero slack: the rows held as equalities.
+        held += usize::from((x[4] - 0.1).abs() < 1e-6 && info.box_slack == 0.0);
+    });
+    // The path is the one measured (measured: 50 polished, 181 QPs by the
+    // Newton, the surge on its bound after 49 of the ticks; with the
+    // velocity rows refused by the Newton's guess, none polished).
+    assert!(
+        polished >= 30 && newton >= 100,
+        "{polished} polished, {newton} by the Newton"
+    );
+    assert!(held >= 40, "{held} ticks on the bound");
 }

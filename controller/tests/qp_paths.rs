@@ -157,9 +157,10 @@ fn first_qp_newton_gives_the_interior_points_solutions() {
         assert!(ib.converged && i_f.converged, "t = {t}: {ib:?} {i_f:?}");
         // Every QP of the solve by the Newton: the first one included (the
         // other never answers a first QP by it).
-        // (The crossover's answers are not the guess's: left out.)
-        let by_guess =
-            |i: &controller::nmpc::SolveInfo| (i.qp_active_set - i.qp_crossover) as usize;
+        // (The crossover's and the polish's answers are not the guess's: left out.)
+        let by_guess = |i: &controller::nmpc::SolveInfo| {
+            (i.qp_active_set - i.qp_crossover - i.qp_polished) as usize
+        };
         all_newton += usize::from(by_guess(&i_f) == i_f.iterations);
         assert!(by_guess(&ib) < ib.iterations);
         let held = base

@@ -54,10 +54,13 @@ pub struct SolveInfo {
     /// QPs of this solve that the Riccati solver handed to Clarabel.
     pub qp_fallbacks: u32,
     /// QPs of this solve that the active-set Newton solved (`qp_active_set`),
-    /// its crossover from the interior point included.
+    /// its crossover from the interior point and its polish of the interior
+    /// point's answer included.
     pub qp_active_set: u32,
     /// Of `qp_active_set`, the QPs the crossover solved.
     pub qp_crossover: u32,
+    /// Of `qp_active_set`, the interior point's answers the Newton polished.
+    pub qp_polished: u32,
     /// Whether the SQP started from the law's rollout ([`Nmpc::solve_from_law`]).
     pub law_guess: bool,
     /// Of `iterations`, those that kept the Jacobians
@@ -199,7 +202,11 @@ impl Nmpc {
             QpBackend::Riccati { riccati, fallback } => {
                 // After the first QP of a solve the next differs by one step: its
                 // interior point starts from the last one's multipliers.
-                let before = (riccati.active_set_solves(), riccati.crossover_solves());
+                let before = (
+                    riccati.active_set_solves(),
+                    riccati.crossover_solves(),
+                    riccati.polish_solves(),
+                );
                 let outcome = if info.iterations > 0 {
                     riccati.solve_warm(&self.data, &mut self.step)
                 } else {
@@ -207,6 +214,7 @@ impl Nmpc {
                 };
                 info.qp_active_set += (riccati.active_set_solves() - before.0) as u32;
                 info.qp_crossover += (riccati.crossover_solves() - before.1) as u32;
+                info.qp_polished += (riccati.polish_solves() - before.2) as u32;
                 if outcome.solved() && self.step.is_finite() {
                     return outcome;
                 }
