@@ -280,7 +280,10 @@ impl RiccatiQp {
 
     /// One interior-point solve of the data `load_data` set, from a point
     /// reset here (so also after a Newton that did not verify); `warm` only
-    /// where `warm_ready` holds.
+    /// where `warm_ready` holds. With the active-set Newton on, the iterate
+    /// crosses over to it once, and a solved or almost-solved answer is
+    /// polished by it ([`RiccatiQp::polish`]); an answer the polish verified
+    /// is the Newton's, so no later QP warm-starts from it.
     fn interior_point(&mut self, data: &QpData, sol: &mut QpSolution, warm: bool) -> QpOutcome {
         self.warm_ready = false;
         self.reset_point(data, warm);
