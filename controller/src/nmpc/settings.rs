@@ -95,11 +95,13 @@ pub struct NmpcSettings {
     pub qp_solver: QpSolverKind,
     /// Riccati solver only: solve each QP after the first of an SQP solve by an
     /// active-set Newton from the last QP's active set (thrust bounds held,
-    /// terminal cone inactive, on its boundary or in its penalty regime),
-    /// accepted only where it meets the QP's optimality conditions, the
-    /// interior point otherwise (default true: Case I ETQMPC's controller CPU
-    /// is 0.5-0.85x the interior point's alone, paired runs of `make bench`;
-    /// false gives the interior point alone, as before the Newton).
+    /// velocity rows and the terminal cone each inside, on their bound or
+    /// beyond it), accepted only where it meets the QP's optimality
+    /// conditions, the interior point otherwise; the interior point crosses
+    /// over to the Newton once and has its answer polished by it, every QP
+    /// (default true: Case I ETQMPC's controller CPU is 0.5-0.85x the
+    /// interior point's alone, paired runs of `make bench`; false gives the
+    /// interior point alone, as before the Newton).
     pub qp_active_set: bool,
     /// Riccati solver only: from this horizon up, the active-set Newton is tried
     /// on the first QP of each SQP solve too, from the thrusts the warm start

@@ -442,7 +442,8 @@ impl Model for Controller {
             .parameter()
             .describe(
                 "solve the QPs after the first of each NMPC solve by an active-set Newton \
-                 (verified; the interior point where it does not verify); false: interior point only",
+                 (verified; the interior point where it does not verify), and polish the interior \
+                 point's answers by it; false: interior point only",
             ),
         );
         // The `*MinHorizon` parameters: a feature of the NMPC from a horizon up.
