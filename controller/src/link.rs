@@ -30,7 +30,7 @@
 //! A delivered state is `age` old (arrival tick minus sampling time, which the
 //! message's sequence number gives); with `compensate_latency` the controller side
 //! rolls it forward over that age on the nominal model under the thrusts it applied
-//! meanwhile ([`predict_forward`]), the usual remedy for a known transport delay;
+//! meanwhile ([`roll_forward`]), the usual remedy for a known transport delay;
 //! without it the controller acts on the stale state as if it were current.
 //!
 //! Randomness is explicit: xoshiro256** seeded through splitmix64 from `seed`, so a

@@ -211,7 +211,7 @@ impl RiccatiQp {
     /// As [`RiccatiQp::solve`], for a QP that differs from the last one solved
     /// by one SQP step: the interior point starts from the last solve's
     /// multipliers and slacks where that one ended solved by the interior point
-    /// ([`RiccatiCache::warm_point`]), and starts cold if the warm start ends
+    /// (`RiccatiCache::warm_point`), and starts cold if the warm start ends
     /// short of solved (almost solved included: a warm start that breaks down
     /// early can stop at a point a cold start improves on, measured 1e-6
     /// against 1e-19 in the dynamics of one random QP).
