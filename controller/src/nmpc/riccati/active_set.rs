@@ -344,7 +344,6 @@ impl RiccatiCache {
                         pn += hess * mult.max(0.0);
                         set.eq.push(Equality {
                             held: Held::Cone,
-                            stage: n,
                             a: g,
                             gap: s,
                         });
@@ -472,7 +471,6 @@ impl RiccatiCache {
                 a[VEL + c] = sign;
                 let row = Equality {
                     held: Held::Velocity { stage: k, comp: c },
-                    stage: k,
                     a,
                     gap: t,
                 };

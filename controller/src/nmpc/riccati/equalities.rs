@@ -36,12 +36,20 @@ pub enum Held {
     Velocity { stage: usize, comp: usize },
 }
 
-/// One row `a' dx_stage + gap = 0` of a Newton step.
+impl Held {
+    /// The state `x_k` (k = 1..=N) the row reads: the terminal one for the cone.
+    fn stage(&self, n: usize) -> usize {
+        match *self {
+            Held::Cone => n,
+            Held::Velocity { stage, .. } => stage,
+        }
+    }
+}
+
+/// One row `a' dx_k + gap = 0` of a Newton step, `k` its `held.stage(N)`.
 #[derive(Debug, Clone, Copy)]
 pub struct Equality {
     pub held: Held,
-    /// The state `x_stage` (1..=N) the row reads.
-    pub stage: usize,
     /// The row's gradient in that state.
     pub a: State,
     /// Its value at the current point.
@@ -100,14 +108,14 @@ impl RiccatiCache {
         eq.step_x.copy_from_slice(&self.dir.x);
         eq.step_y.copy_from_slice(&self.dir.y);
         for (i, row) in eq.rows.iter().enumerate() {
-            eq.mult[i] = row.gap + row.a.dot(&eq.step_x[row.stage]);
+            eq.mult[i] = row.gap + row.a.dot(&eq.step_x[row.held.stage(n)]);
         }
         for j in 0..m {
             self.clear_pass_terms();
             self.add_row_gradient(&eq.rows[j], 1.0);
             self.riccati_pass(d);
             for (i, row) in eq.rows.iter().enumerate() {
-                eq.schur[i * m + j] = -row.a.dot(&self.dir.x[row.stage]);
+                eq.schur[i * m + j] = -row.a.dot(&self.dir.x[row.held.stage(n)]);
             }
         }
         if m == 1 && eq.schur[0] != 0.0 {
@@ -150,10 +158,11 @@ impl RiccatiCache {
     /// `w a` added to the gradient of the row's state (the terminal one is
     /// the pass's `p_vec[N]`).
     fn add_row_gradient(&mut self, row: &Equality, w: f64) {
-        let g = if row.stage == self.n {
-            &mut self.p_vec[row.stage]
+        let k = row.held.stage(self.n);
+        let g = if k == self.n {
+            &mut self.p_vec[k]
         } else {
-            &mut self.g_x[row.stage]
+            &mut self.g_x[k]
         };
         *g += row.a * w;
     }
