@@ -371,7 +371,7 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     // it is the active constraints, near which an interior point fixes its
     // primal point only to about the square root of its gap tolerance where
     // complementarity is weak. It is Clarabel's: measured against the exact
-    // solution below, ours is within 1e-6 of it in 98 % of the QPs (the
+    // solution below, ours is within 1e-6 of it in 99 % of the QPs (the
     // crossover and the polish end on the face's exact optimum), Clarabel in
     // 77 %, and these differences are Clarabel's distance from it.
     assert!(percentile(&mut ex, 0.5) < 1e-6 && percentile(&mut eb, 0.5) < 1e-6);
@@ -408,19 +408,23 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
     eprintln!("within 1e-6 of the exact solution: Riccati {ours}, Clarabel {theirs} of {total}");
     // The exact solution is found for nearly every QP: not where the rows on
     // their kinks are linearly dependent on the free thrusts (a singular KKT
-    // system; measured 45 of 9991, most of them saturated).
+    // system; measured 11 of 9993, most of them saturated).
     assert!(no_exact * 100 <= total, "no exact solution for {no_exact}");
-    // Against it (measured): Riccati within 1e-6 in 9772 of 9978 QPs, Clarabel
-    // in 7714. Riccati's median is rounding (1e-12 and below) in every kind:
+    // Against it (measured): Riccati within 1e-6 in 9887 of 9982 QPs, Clarabel
+    // in 7718. Riccati's median is rounding (1e-12 and below) in every kind:
     // the crossover to the active-set Newton, or the polish of the interior
     // point's answer, ends on the face's exact optimum, velocity rows on or
     // beyond their bound included (Clarabel 3e-8 to 1e-6 at the median).
     // Without the velocity rows in the Newton the saturated and box-violated
     // medians were 2.7e-7 and 1.6e-7, and without the polish 2.5e-7 and
-    // 1.5e-7 (the crossover alone rarely reaches those faces). So the median
-    // is asserted at 1e-9 per kind, the share within 1e-6 at 97 % and above
-    // Clarabel's, and the p99 at 2e-5 (measured 3.1e-6 and 3.0e-6; a wrong
-    // gradient or a dropped constraint moves the solution by 1e-3 and more).
+    // 1.5e-7 (the crossover alone rarely reaches those faces); with the
+    // Newton's stop at 1e-12 alone, not at its rounding floor (`STALL` in
+    // active_set.rs: with many rows held and the cone's penalty the steps
+    // stall near 1e-10), 9772 of 9978 within 1e-6 and p99 3.1e-6. So the
+    // median is asserted at 1e-9 per kind, the share within 1e-6 at 98.5 %
+    // and above Clarabel's, and the p99 at 2e-6 (measured 8.2e-7 and 7.6e-7;
+    // a wrong gradient or a dropped constraint moves the solution by 1e-3
+    // and more).
     for (kind, v) in &to_exact {
         let (x, b) = (
             pair_percentile(v, false, 0, 0.5),
@@ -433,10 +437,10 @@ fn riccati_agrees_with_clarabel_on_random_qps() {
         );
     }
     assert!(
-        ours * 100 >= total * 97 && ours > theirs,
+        ours * 1000 >= total * 985 && ours > theirs,
         "Riccati {ours}, Clarabel {theirs} of {total} within 1e-6"
     );
-    assert!(pct(false, 0, 0.99) < 2e-5 && pct(false, 1, 0.99) < 2e-5);
+    assert!(pct(false, 0, 0.99) < 2e-6 && pct(false, 1, 0.99) < 2e-6);
 }
 
 /// A percentile of one metric of [`differences`] over pairs, of the Riccati
@@ -1138,7 +1142,7 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
          crossover tried, not verified, and the answer left as it was in {failed}; \
          difference from the interior point: median {median:.1e}, p99 {p99:.1e}"
     );
-    // Every branch is exercised (measured: 869 verified, 587 polished, 40
+    // Every branch is exercised (measured: 869 verified, 619 polished, 10
     // left; dropping the crossover's or the polish's restore fails the last).
     assert!(verified >= 500, "{verified} verified");
     assert!(polished >= 200, "{polished} polished");

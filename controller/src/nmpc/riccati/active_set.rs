@@ -97,6 +97,17 @@ fn excess(d: &QpData, j: usize, c: usize, v: f64, held: i8) -> (f64, f64) {
 const MAX_NEWTON: usize = 8;
 const MAX_SETS: usize = 4;
 
+/// A Newton step on a set with the cone's penalty or boundary is at rounding
+/// below `1e-12 (1 + |h|)`, or (a stall) below `STALL (1 + |h|)` and no less
+/// than half the step before it: Newton's convergence is quadratic, so a step
+/// that stops shrinking is at the floor the pass's rounding sets. With many
+/// rows held that floor is above 1e-12 (measured on the random saturated and
+/// box-violated QPs of `tests/riccati_qp.rs`: steps 8.7e-5, then 4.3e-11,
+/// 1.9e-10, 4.9e-11 ... against a stop of 2.3e-11, 23 velocity rows and the
+/// cone's penalty). The set's optimality conditions are checked after it
+/// either way (`correct_set`, 1e-9).
+const STALL: f64 = 1e-8;
+
 /// `|e|`, its gradient in `x_N` (`-W e / |e|`) and the Hessian of `|e|`
 /// (`W (I - e e' / |e|^2) W / |e|`) at `xn`; `None` at `e = 0` (or not finite),
 /// where the norm has no gradient.
@@ -319,6 +330,7 @@ impl RiccatiCache {
             }
         }
         smooth &= set.vel[n - 1].iter().all(|h| h.abs() != 2);
+        let mut last = f64::INFINITY;
         for _ in 0..MAX_NEWTON {
             self.held_stage_terms(d, set);
             let xn = self.pt.x[n];
@@ -398,9 +410,12 @@ impl RiccatiCache {
             }
             // Quadratic on this set: one step is exact. With the cone's
             // penalty or boundary, until the Newton step is at rounding.
-            if set.cone == Cone::Inactive || size <= 1e-12 * (1.0 + self.norm_h) {
+            let scale = 1.0 + self.norm_h;
+            let stalled = size <= STALL * scale && size >= 0.5 * last;
+            if set.cone == Cone::Inactive || size <= 1e-12 * scale || stalled {
                 return Some(true);
             }
+            last = size;
         }
         Some(false)
     }
