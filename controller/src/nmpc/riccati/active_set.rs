@@ -11,7 +11,7 @@
 
 use super::cache::RiccatiCache;
 use super::equalities::{Equalities, Equality, Held, MAX_EQUALITIES};
-use super::{Mat8, Mat86};
+use super::{Mat8, Mat86, Vec12};
 use crate::model::State;
 use crate::nmpc::qp::{QpData, Velocity, VEL};
 use crate::thrusters::Thrust;
@@ -88,6 +88,18 @@ fn excess(d: &QpData, j: usize, c: usize, v: f64, held: i8) -> (f64, f64) {
         (v - d.v_ub[j][c], 1.0)
     } else {
         (d.v_lb[j][c] - v, -1.0)
+    }
+}
+
+/// Which of a group's two bound rows `upper`, `lower` is active at an
+/// interior point (its multiplier above its slack): 1, -1, or 0 for neither.
+fn active_side(s: &Vec12, z: &Vec12, upper: usize, lower: usize) -> i8 {
+    if z[upper] > s[upper] {
+        1
+    } else if z[lower] > s[lower] {
+        -1
+    } else {
+        0
     }
 }
 
@@ -174,25 +186,11 @@ impl RiccatiCache {
         let pt = &self.pt;
         let mut rows = 0;
         for k in 0..self.n {
-            let (s, z) = (&pt.su[k], &pt.zu[k]);
             for i in 0..6 {
-                set.thrust[k][i] = if z[i] > s[i] {
-                    1
-                } else if z[6 + i] > s[6 + i] {
-                    -1
-                } else {
-                    0
-                };
+                set.thrust[k][i] = active_side(&pt.su[k], &pt.zu[k], i, 6 + i);
             }
-            let (s, z) = (&pt.sb[k], &pt.zb[k]);
             for c in 0..4 {
-                let side = if z[c] > s[c] {
-                    1
-                } else if z[4 + c] > s[4 + c] {
-                    -1
-                } else {
-                    0
-                };
+                let side = active_side(&pt.sb[k], &pt.zb[k], c, 4 + c);
                 set.vel[k][c] = if side != 0 && box_slack_positive(k, c) {
                     2 * side
                 } else {
@@ -320,16 +318,14 @@ impl RiccatiCache {
         // on each velocity row beyond its bound (the terminal stage's in `P_N`
         // below). Without such a row the factors depend on the thrust set alone.
         self.q_red.copy_from_slice(&d.q_diag);
-        let mut smooth = true;
+        let smooth = set.vel.iter().flatten().all(|h| h.abs() != 2);
         for k in 1..n {
             for c in 0..4 {
                 if set.vel[k - 1][c].abs() == 2 {
                     self.q_red[k][VEL + c] += 2.0 * d.box_l2;
-                    smooth = false;
                 }
             }
         }
-        smooth &= set.vel[n - 1].iter().all(|h| h.abs() != 2);
         let mut last = f64::INFINITY;
         for _ in 0..MAX_NEWTON {
             self.held_stage_terms(d, set);

@@ -114,7 +114,8 @@ impl RiccatiCache {
             self.clear_pass_terms();
             self.add_row_gradient(&eq.rows[j], 1.0);
             self.riccati_pass(d);
-            for (i, row) in eq.rows.iter().enumerate() {
+            // The lower triangle, the one the factorisation reads.
+            for (i, row) in eq.rows.iter().enumerate().skip(j) {
                 eq.schur[i * m + j] = -row.a.dot(&self.dir.x[row.held.stage(n)]);
             }
         }

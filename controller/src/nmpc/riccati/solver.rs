@@ -322,18 +322,8 @@ impl RiccatiQp {
         let loose = 1e3 * self.tol;
         let mut crossed = false;
         let fail = |this: &mut Self, sol: &mut QpSolution, acceptable: bool, it: u32| {
-            if acceptable && this.active_set {
-                if let Some(mut outcome) = this.polish(data, sol) {
-                    outcome.iterations += it;
-                    return outcome;
-                }
-            }
             if acceptable {
-                this.write(data, sol);
-                QpOutcome {
-                    status: QpStatus::AlmostSolved,
-                    iterations: it,
-                }
+                this.answer(data, sol, QpStatus::AlmostSolved, it)
             } else {
                 QpOutcome {
                     status: QpStatus::NumericalError,
@@ -353,18 +343,7 @@ impl RiccatiQp {
             // The stopping test's measure: residuals and relative gap.
             let worst = pres.max(dres).max(gap / cost.abs().max(1.0));
             if worst <= self.tol {
-                if self.active_set {
-                    if let Some(mut outcome) = self.polish(data, sol) {
-                        outcome.iterations += it;
-                        return outcome;
-                    }
-                }
-                self.warm_ready = true;
-                self.write(data, sol);
-                return QpOutcome {
-                    status: QpStatus::Solved,
-                    iterations: it,
-                };
+                return self.answer(data, sol, QpStatus::Solved, it);
             }
             acceptable = worst <= loose;
             if self.active_set && !crossed && worst <= CROSSOVER_TOL {
@@ -411,6 +390,31 @@ impl RiccatiQp {
         QpOutcome {
             status: QpStatus::MaxIterations,
             iterations: self.max_iter,
+        }
+    }
+
+    /// The interior point's answer after `it` iterations, solved or almost
+    /// solved (`status`): polished by the active-set Newton where that is on
+    /// and verifies, else written as it is; a solved one the next QP may
+    /// warm-start from.
+    fn answer(
+        &mut self,
+        data: &QpData,
+        sol: &mut QpSolution,
+        status: QpStatus,
+        it: u32,
+    ) -> QpOutcome {
+        if self.active_set {
+            if let Some(mut outcome) = self.polish(data, sol) {
+                outcome.iterations += it;
+                return outcome;
+            }
+        }
+        self.warm_ready = status == QpStatus::Solved;
+        self.write(data, sol);
+        QpOutcome {
+            status,
+            iterations: it,
         }
     }
 
