@@ -30,6 +30,17 @@ pub const R: usize = 7;
 pub const STATE_NAMES: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
 /// SI units of the state channels, in [`STATE_NAMES`] order (FMI unit names).
 pub const STATE_UNITS: [&str; 8] = ["m", "m", "m", "rad", "m/s", "m/s", "m/s", "rad/s"];
+/// What each state channel is, in [`STATE_NAMES`] order (FMU variable descriptions).
+pub const STATE_MEANINGS: [&str; 8] = [
+    "north position (NED)",
+    "east position (NED)",
+    "depth (NED, down)",
+    "heading",
+    "surge velocity (body)",
+    "sway velocity (body)",
+    "heave velocity (body)",
+    "yaw rate",
+];
 
 /// Hydrodynamic and rigid-body parameters (Appendix D). Added-mass derivatives
 /// carry their sign (negative); damping coefficients are positive magnitudes.

@@ -19,6 +19,9 @@ use serde::{Deserialize, Serialize};
 pub type Thrust = SVector<f64, 6>;
 /// Generalised force `[X, Y, Z, N]` (N, N, N, N m) in the body frame.
 pub type Wrench = SVector<f64, 4>;
+/// Channel names of a [`Wrench`], in order, and their SI units (FMI unit names).
+pub const WRENCH_NAMES: [&str; 4] = ["X", "Y", "Z", "N"];
+pub const WRENCH_UNITS: [&str; 4] = ["N", "N", "N", "N.m"];
 /// The thrust configuration matrix `Theta` (tau = Theta U).
 pub type ThetaMatrix = SMatrix<f64, 4, 6>;
 

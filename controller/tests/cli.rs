@@ -270,3 +270,25 @@ fn reliability_with_a_case_less_file_runs_case_two() {
             .unwrap();
     assert_eq!(json["case"], 2);
 }
+
+/// Every TOML scenario file README.md shows loads, passes validation and runs
+/// (with the backstepping law, the quickest: the file's settings are all
+/// validated whichever controller runs). The README's example once set an
+/// input-rate weight, which the default Riccati QP solver refuses.
+#[test]
+fn readme_scenario_files_run() {
+    let readme = include_str!("../../README.md");
+    let blocks: Vec<&str> = readme
+        .split("```toml\n")
+        .skip(1)
+        .map(|b| b.split("```").next().unwrap())
+        .collect();
+    assert!(!blocks.is_empty(), "README.md shows no TOML scenario file");
+    for (i, text) in blocks.iter().enumerate() {
+        let (ok, stderr, wrote) = dock_with(&format!("readme{i}.toml"), text);
+        assert!(
+            ok && wrote,
+            "README's scenario file {i} fails:\n{text}\n{stderr}"
+        );
+    }
+}

@@ -44,7 +44,8 @@ mod params;
 use params::{describe, Params};
 
 pub(crate) use controller::model::STATE_NAMES;
-use controller::model::STATE_UNITS;
+use controller::model::{STATE_MEANINGS, STATE_UNITS};
+use controller::thrusters::{WRENCH_NAMES, WRENCH_UNITS};
 /// The dock inputs are the first six state channels' quantities for the HOV.
 pub(crate) const HOV_NAMES: [&str; 6] = [
     STATE_NAMES[0],
@@ -70,8 +71,6 @@ const HOV_MEANING: [&str; 6] = [
     "surge velocity of the HOV (body)",
     "sway velocity of the HOV (body)",
 ];
-const TAU_NAMES: [&str; 4] = ["X", "Y", "Z", "N"];
-const TAU_UNITS: [&str; 4] = ["N", "N", "N", "N.m"];
 
 /// The inputs at `fmi2ExitInitializationMode`, from which the reference is planned.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -248,7 +247,10 @@ impl Model for Controller {
                 })
                 .input()
                 .unit(STATE_UNITS[i])
-                .describe(format!("measured UUV state `{}` (SPEC §1)", STATE_NAMES[i])),
+                .describe(format!(
+                    "measured UUV state `{}` (SPEC §1): {}",
+                    STATE_NAMES[i], STATE_MEANINGS[i]
+                )),
             );
         }
         for i in 0..6 {
@@ -276,11 +278,11 @@ impl Model for Controller {
         }
         for i in 0..4 {
             v.push(
-                Variable::real(format!("tau.{}", TAU_NAMES[i]), move |m: &mut Self| {
+                Variable::real(format!("tau.{}", WRENCH_NAMES[i]), move |m: &mut Self| {
                     &mut m.data.tau[i]
                 })
                 .output()
-                .unit(TAU_UNITS[i])
+                .unit(WRENCH_UNITS[i])
                 .describe("body wrench of the command, Theta * thrust"),
             );
         }
@@ -662,6 +664,12 @@ mod tests {
     use super::*;
     use fmi2::xml;
 
+    /// README.md shows `etqmpc.fmu`'s variables as `fmu-pack --markdown etqmpc` prints them.
+    #[test]
+    fn readme_shows_this_variable_table() {
+        xml::documented_in::<Controller>(include_str!("../../../README.md")).unwrap();
+    }
+
     #[test]
     fn table_is_valid_and_names_match_spec() {
         let vars = Controller::variables();
@@ -670,7 +678,7 @@ mod tests {
         let mut expected: Vec<String> = STATE_NAMES.iter().map(|n| format!("uuv.{n}")).collect();
         expected.extend(HOV_NAMES.iter().map(|n| format!("hov.{n}")));
         expected.extend((1..=6).map(|i| format!("thrust[{i}]")));
-        expected.extend(TAU_NAMES.iter().map(|n| format!("tau.{n}")));
+        expected.extend(WRENCH_NAMES.iter().map(|n| format!("tau.{n}")));
         expected.extend(STATE_NAMES.iter().map(|n| format!("ref.{n}")));
         for n in [
             "triggered",

@@ -293,3 +293,18 @@ pub fn markdown<M: Model>() -> String {
     }
     m
 }
+
+/// `Ok` where `doc` (a README) holds [`markdown`]'s table verbatim, as one block;
+/// else the table's lines it lacks, for a test that keeps the documented table
+/// from drifting from the binary's.
+pub fn documented_in<M: Model>(doc: &str) -> Result<(), String> {
+    let table = markdown::<M>();
+    if doc.contains(&table) {
+        return Ok(());
+    }
+    let stale: Vec<&str> = table.lines().filter(|l| !doc.contains(l)).collect();
+    Err(format!(
+        "the variable table differs from the documented one (regenerate it with \
+         `fmu-pack --markdown ID`); its lines not in the document: {stale:#?}"
+    ))
+}

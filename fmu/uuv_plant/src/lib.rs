@@ -19,19 +19,8 @@ use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use controller::model::{STATE_NAMES, STATE_UNITS};
-const STATE_MEANING: [&str; 8] = [
-    "north position (NED)",
-    "east position (NED)",
-    "depth (NED, down)",
-    "heading",
-    "surge velocity (body)",
-    "sway velocity (body)",
-    "heave velocity (body)",
-    "yaw rate",
-];
-const DIST_NAMES: [&str; 4] = ["X", "Y", "Z", "N"];
-const DIST_UNITS: [&str; 4] = ["N", "N", "N", "N.m"];
+use controller::model::{STATE_MEANINGS, STATE_NAMES, STATE_UNITS};
+use controller::thrusters::{WRENCH_NAMES, WRENCH_UNITS};
 
 /// Everything that defines the run; serialized as the FMU state.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -53,7 +42,7 @@ impl Plant {
     fn check_inputs(&self) -> Result<(), String> {
         let named = (0..6)
             .map(|i| (format!("thrust[{}]", i + 1), self.data.thrust[i]))
-            .chain((0..4).map(|i| (format!("dist.{}", DIST_NAMES[i]), self.data.dist[i])));
+            .chain((0..4).map(|i| (format!("dist.{}", WRENCH_NAMES[i]), self.data.dist[i])));
         for (name, v) in named {
             if !v.is_finite() {
                 return Err(format!("input `{name}` is {v}; refusing to integrate it"));
@@ -90,17 +79,18 @@ impl Model for Plant {
             );
         }
         for i in 0..4 {
-            let what = if i < 3 {
-                "disturbance force along the NED axis (rotated into the body frame)"
-            } else {
-                "disturbance yaw moment"
+            let what = match i {
+                0 => "disturbance force along north (NED; rotated into the body frame)",
+                1 => "disturbance force along east (NED; rotated into the body frame)",
+                2 => "disturbance force along down (NED; rotated into the body frame)",
+                _ => "disturbance yaw moment",
             };
             v.push(
-                Variable::real(format!("dist.{}", DIST_NAMES[i]), move |p: &mut Self| {
+                Variable::real(format!("dist.{}", WRENCH_NAMES[i]), move |p: &mut Self| {
                     &mut p.data.dist[i]
                 })
                 .input()
-                .unit(DIST_UNITS[i])
+                .unit(WRENCH_UNITS[i])
                 .describe(what),
             );
         }
@@ -109,7 +99,7 @@ impl Model for Plant {
                 Variable::real(STATE_NAMES[i], move |p: &mut Self| &mut p.data.x[i])
                     .output()
                     .unit(STATE_UNITS[i])
-                    .describe(STATE_MEANING[i]),
+                    .describe(STATE_MEANINGS[i]),
             );
         }
         for i in 0..8 {
@@ -119,7 +109,7 @@ impl Model for Plant {
                 })
                 .parameter()
                 .unit(STATE_UNITS[i])
-                .describe(format!("initial {}", STATE_MEANING[i])),
+                .describe(format!("initial {}", STATE_MEANINGS[i])),
             );
         }
         v.push(
@@ -209,6 +199,12 @@ fmi2::export_fmi2!(Plant);
 mod tests {
     use super::*;
     use fmi2::xml;
+
+    /// README.md shows `uuv_plant.fmu`'s variables as `fmu-pack --markdown uuv_plant` prints them.
+    #[test]
+    fn readme_shows_this_variable_table() {
+        xml::documented_in::<Plant>(include_str!("../../../README.md")).unwrap();
+    }
 
     #[test]
     fn table_is_valid_and_names_match_spec() {
