@@ -1,5 +1,10 @@
 """PNG renders of a docking (start, middle, capture)."""
 
+import ctypes.util
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -37,3 +42,38 @@ def test_render_frames_writes_pngs(tmp_path):
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
     assert paths[0].read_bytes() != paths[2].read_bytes()  # the scene did change
+
+
+def _headless_env(**extra):
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY", "WAYLAND_DISPLAY")}
+    return {**env, **extra}
+
+
+def test_headless_import_picks_a_backend_and_keeps_a_users_choice():
+    """Without a display and without MUJOCO_GL the package picks EGL (else OSMesa) before
+    dm_control loads, so GLFW does not warn on every command; a MUJOCO_GL set is kept."""
+    code = "import os, plant_mujoco, dm_control.mujoco; print(os.environ.get('MUJOCO_GL'))"
+    out = subprocess.run([sys.executable, "-c", code], env=_headless_env(), capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    expected = "egl" if ctypes.util.find_library("EGL") else "osmesa" if ctypes.util.find_library("OSMesa") else "None"
+    assert out.stdout.strip() == expected and "GLFWError" not in out.stderr, out.stderr
+    out = subprocess.run([sys.executable, "-c", code], env=_headless_env(MUJOCO_GL="off"), capture_output=True,
+                         text=True, timeout=120)
+    assert out.stdout.strip() == "off", out.stderr
+
+
+def test_headless_render_command_writes_pngs_without_mujoco_gl(tmp_path):
+    if not (ctypes.util.find_library("EGL") or ctypes.util.find_library("OSMesa")):
+        pytest.skip("neither libEGL nor libOSMesa here")
+    from plant_mujoco.cli import main
+
+    thrust, traj = tmp_path / "thrust.csv", tmp_path / "traj.csv"
+    thrust.write_text("t,u1,u2,u3,u4,u5,u6\n" + "".join(f"{k * 0.01},100,100,0,0,0,0\n" for k in range(20)))
+    assert main(["open-loop", "--thrust", str(thrust), "--out", str(traj), "--fidelity", "matched", "--quiet"]) == 0
+    cli = [sys.executable, "-m", "plant_mujoco", "render", "--trajectory", str(traj), "--out", str(tmp_path / "png"),
+           "--fidelity", "matched", "--width", "64", "--height", "48"]
+    out = subprocess.run(cli, env=_headless_env(), capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and "GLFWError" not in out.stderr, out.stderr
+    for name in ("start.png", "middle.png", "capture.png"):
+        assert (tmp_path / "png" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
