@@ -9,6 +9,9 @@ RELEASE_BIN := target/release/etqmpc
 FMUS := uuv_plant etqmpc
 # Built beside them for the importer tests only (not packed).
 FMU_FIXTURES := panic_fixture
+# SSP 1.0 systems of those FMUs (fmu/ssp/<name>/SystemStructure.ssd), packed by
+# `make fmu` after them into target/fmu/<name>.ssp.
+SSPS := docking
 
 .PHONY: all build demo test lint rust-test fmu fmu-valgrind report-test clean
 
@@ -39,8 +42,9 @@ demo: build fmu py-venv
 	@echo "== [5/8] Quantizer frame, input-rate weight and trigger weight"
 	$(RELEASE_BIN) study --case 1 --out $(RESULTS)/study1
 	$(RELEASE_BIN) study --case 2 --out $(RESULTS)/study2
-	@echo "== [6/8] The controller and plant FMUs in closed loop in fmpy (Case I)"
+	@echo "== [6/8] The controller and plant FMUs in closed loop in fmpy (Case I), and from the SSP package"
 	$(VENV)/bin/python fmu/examples/fmpy_closed_loop.py --case 1 --fmu-dir target/fmu
+	$(VENV)/bin/python fmu/examples/ssp_closed_loop.py --tool fmpy --ssp target/fmu/docking.ssp
 	@echo "== [7/8] The controller FMU against the MuJoCo fluid plant (Case II, renders)"
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/plant_mujoco dock --fmu target/fmu/etqmpc.fmu --case 2 \
 		--fidelity fluid --out $(RESULTS)/mujoco_case2
@@ -52,10 +56,11 @@ lint:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
-# Release cdylibs and the packer, then one archive per FMU.
+# Release cdylibs and the packer, then one archive per FMU and per SSP system.
 fmu:
 	$(CARGO) build --release $(addprefix -p ,$(FMUS) $(FMU_FIXTURES)) -p fmu-pack
 	$(foreach id,$(FMUS),target/release/fmu-pack $(id) target &&) true
+	$(foreach sys,$(SSPS),target/release/fmu-pack --ssp fmu/ssp/$(sys) target &&) true
 
 # The importer tests in fmu/tests load the packed target/fmu/*.fmu.
 rust-test: fmu

@@ -50,6 +50,12 @@ def run(fmu_dir, case=1, duration=20.0):
         execution.real_initial_value(ctrl, vc[n], v)
     for n, v in zip(DIST, CURRENT[case]):
         execution.real_initial_value(plant, vp[n], v)
+    return step_and_record(execution, ctrl, vc, plant, vp, duration)
+
+
+def step_and_record(execution, ctrl, vc, plant, vp, duration):
+    """Steps a set-up execution of the two FMUs (slave indices `ctrl`, `plant`, their
+    value references by name `vc`, `vp`) for `duration` s at 10 ms; returns a Result."""
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     steps = int(round(duration / 0.01))

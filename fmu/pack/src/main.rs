@@ -11,6 +11,11 @@
 //! that `fmi2::export_fmi2!` adds), so they always describe the packed binary.
 //! Any FMU built with the glue packs with one more `fmu-pack ID` line.
 //! `fmu-pack --markdown ID` prints the binary's variable table as Markdown instead.
+//!
+//! `fmu-pack --ssp DIR [TARGET_DIR]` packs an SSP 1.0 system: `DIR/SystemStructure.ssd`,
+//! the FMUs its components name as `source="resources/ID.fmu"` (taken from
+//! `TARGET_DIR/fmu/`, so pack those first) and the other files under `DIR/resources/`
+//! (parameter sets) into `TARGET_DIR/fmu/NAME.ssp`, NAME being DIR's last component.
 
 use std::ffi::{c_char, CStr};
 use std::io::Write;
@@ -54,17 +59,24 @@ fn pack(id: &str, target: &Path) -> Result<PathBuf, String> {
     let dir = target.join("fmu");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let out = dir.join(format!("{id}.fmu"));
-    let tmp = dir.join(format!(".{id}.fmu.tmp"));
+    let entries = [
+        ("modelDescription.xml".to_string(), md.into_bytes()),
+        (format!("binaries/linux64/{id}.so"), binary),
+        ("documentation/index.html".to_string(), doc.into_bytes()),
+    ];
+    write_zip(&out, &entries)?;
+    Ok(out)
+}
+
+/// Writes `entries` (archive name, bytes) as a deflated zip to `out`, through a
+/// temporary file beside it, so a failed pack never leaves a partial archive.
+fn write_zip(out: &Path, entries: &[(String, Vec<u8>)]) -> Result<(), String> {
+    let tmp = out.with_extension("tmp");
     let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .unix_permissions(0o644);
-    let entries: [(String, &[u8]); 3] = [
-        ("modelDescription.xml".into(), md.as_bytes()),
-        (format!("binaries/linux64/{id}.so"), &binary),
-        ("documentation/index.html".into(), doc.as_bytes()),
-    ];
     for (name, bytes) in entries {
         zip.start_file(name.as_str(), opts)
             .and_then(|_| zip.write_all(bytes).map_err(Into::into))
@@ -72,7 +84,65 @@ fn pack(id: &str, target: &Path) -> Result<PathBuf, String> {
     }
     zip.finish()
         .map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, &out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+/// The FMU ids the SSD's components name as `source="resources/ID.fmu"`, in order.
+fn ssd_fmus(ssd: &str) -> Vec<&str> {
+    ssd.split("source=\"resources/")
+        .skip(1)
+        .filter_map(|rest| rest.split('"').next()?.strip_suffix(".fmu"))
+        .collect()
+}
+
+/// `fmu-pack --ssp DIR [TARGET_DIR]`: the SSP archive of the system in DIR.
+fn pack_ssp(dir: &Path, target: &Path) -> Result<PathBuf, String> {
+    let name = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| format!("{}: no folder name to call the .ssp", dir.display()))?;
+    let ssd_path = dir.join("SystemStructure.ssd");
+    let ssd =
+        std::fs::read_to_string(&ssd_path).map_err(|e| format!("{}: {e}", ssd_path.display()))?;
+    let ids = ssd_fmus(&ssd);
+    if ids.is_empty() {
+        return Err(format!(
+            "{} names no component source=\"resources/ID.fmu\"",
+            ssd_path.display()
+        ));
+    }
+    let read = |p: &Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
+    let mut entries = vec![("SystemStructure.ssd".to_string(), ssd.clone().into_bytes())];
+    for id in &ids {
+        let fmu = target.join("fmu").join(format!("{id}.fmu"));
+        let bytes = read(&fmu).map_err(|e| format!("{e} (pack it first: fmu-pack {id})"))?;
+        entries.push((format!("resources/{id}.fmu"), bytes));
+    }
+    let resources = dir.join("resources");
+    if resources.is_dir() {
+        let listing =
+            std::fs::read_dir(&resources).map_err(|e| format!("{}: {e}", resources.display()))?;
+        let mut files: Vec<PathBuf> = listing
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file())
+            .collect();
+        files.sort();
+        for p in files {
+            let file = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+            if file.ends_with(".fmu") {
+                return Err(format!(
+                    "{}: FMUs come from {}, not the system folder",
+                    p.display(),
+                    target.join("fmu").display()
+                ));
+            }
+            entries.push((format!("resources/{file}"), read(&p)?));
+        }
+    }
+    let out_dir = target.join("fmu");
+    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let out = out_dir.join(format!("{name}.ssp"));
+    write_zip(&out, &entries)?;
     Ok(out)
 }
 
@@ -107,15 +177,34 @@ fn main() -> ExitCode {
             }
         };
     }
+    if args.first().map(String::as_str) == Some("--ssp") {
+        let (dir, target) = match &args[1..] {
+            [dir] => (PathBuf::from(dir), PathBuf::from("target")),
+            [dir, t] => (PathBuf::from(dir), PathBuf::from(t)),
+            _ => {
+                eprintln!("usage: fmu-pack --ssp SYSTEM_DIR [TARGET_DIR]");
+                return ExitCode::from(2);
+            }
+        };
+        return report(pack_ssp(&dir, &target));
+    }
     let (id, target) = match args.as_slice() {
         [id] => (id.clone(), PathBuf::from("target")),
         [id, t] => (id.clone(), PathBuf::from(t)),
         _ => {
-            eprintln!("usage: fmu-pack MODEL_ID [TARGET_DIR]");
+            eprintln!(
+                "usage: fmu-pack MODEL_ID [TARGET_DIR] | --markdown MODEL_ID [TARGET_DIR] \
+                 | --ssp SYSTEM_DIR [TARGET_DIR]"
+            );
             return ExitCode::from(2);
         }
     };
-    match pack(&id, &target) {
+    report(pack(&id, &target))
+}
+
+/// "packed PATH" on success, the reason on stderr otherwise.
+fn report(packed: Result<PathBuf, String>) -> ExitCode {
+    match packed {
         Ok(p) => {
             println!("packed {}", p.display());
             ExitCode::SUCCESS
@@ -124,5 +213,19 @@ fn main() -> ExitCode {
             eprintln!("fmu-pack: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ssd_fmus;
+
+    #[test]
+    fn the_components_fmus_are_read_in_order() {
+        let ssd = r#"<ssd:Component name="c" source="resources/etqmpc.fmu">
+            <ssd:Component name="p" source="resources/uuv_plant.fmu">
+            <ssd:Component name="q" source="other/x.fmu"><x source="resources/a.ssv"/>"#;
+        assert_eq!(ssd_fmus(ssd), ["etqmpc", "uuv_plant"]);
+        assert!(ssd_fmus("<ssd:System/>").is_empty());
     }
 }

@@ -1,0 +1,93 @@
+"""The docking loop from its SSP package (target/fmu/docking.ssp) in fmpy and in libcosim.
+
+    .venv/bin/python fmu/examples/ssp_closed_loop.py [--tool fmpy|libcosim] [--case 1|2] [--ssp PATH]
+
+`make fmu` packs fmu/ssp/docking/SystemStructure.ssd with both FMUs: the connections are in
+the package, so neither tool is told how to wire the loop. Both run it in Jacobi order (every
+FMU steps on the others' outputs of the step before). fmpy's `simulate_ssp` steps on an
+exact 0.01 s; libcosim on its integer-nanosecond clock, so each tool's run equals its own
+hand-wired Jacobi run (fmpy_closed_loop.py --jacobi, libcosim_closed_loop.py) bit for bit,
+not the other's. Case II applies the package's resources/case2.ssv (the current on the
+plant): fmpy as a parameter set, libcosim as initial values.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from fmpy_closed_loop import STATE, THRUST, Result  # noqa: E402
+
+DEFAULT_SSP = Path(__file__).resolve().parents[2] / "target" / "fmu" / "docking.ssp"
+CASE2 = "resources/case2.ssv"
+
+
+def _check(ssp):
+    ssp = Path(ssp)
+    if not ssp.is_file():  # libcosim would crash on a missing file
+        raise FileNotFoundError(f"{ssp}: run `make fmu` first")
+    return ssp
+
+
+def case2_parameters(ssp):
+    """The package's Case II parameter set: {"plant.dist.X": 100.0, ...}."""
+    from fmpy.ssp.ssd import read_ssv
+
+    return {p.name: float(p.value) for p in read_ssv(str(ssp), resource=CASE2).parameters}
+
+
+def run_fmpy(ssp=DEFAULT_SSP, case=1, duration=20.0):
+    """fmpy's SSP runner (validates the SSD against the SSP 1.0 schema first)."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssv
+
+    ssp = _check(ssp)
+    params = read_ssv(str(ssp), resource=CASE2) if case == 2 else None
+    rows = simulate_ssp(str(ssp), stop_time=duration, step_size=0.01, parameter_set=params)
+    # Row k: the connectors after step k. The state before step k is row k - 1's (the
+    # initial state, zero, before the first); the command over step k is row k - 1's too
+    # (the controller's outputs before its first step are zero).
+    x_after = np.array([[r[f"plant.{n}"] for n in STATE] for r in rows])
+    u_after = np.array([[r[f"controller.{n}"] for n in THRUST] for r in rows])
+    x = np.vstack([np.zeros(8), x_after[:-1]])
+    u = np.vstack([np.zeros(6), u_after[:-1]])
+    counters = {"solves": int(rows[-1]["controller.solves"])}
+    return Result(rows["time"], x, u, x_after[-1], len(rows) * 0.01, counters, 500.0)
+
+
+def run_libcosim(ssp=DEFAULT_SSP, case=1, duration=20.0):
+    """libcosim's SSP loader, on a fixed 10 ms step."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosim_closed_loop import STEP_NS, step_and_record
+
+    ssp = _check(ssp)
+    log_output_level(CosimLogLevel.WARNING)  # its default, DEBUG, logs every FMI call
+    execution = CosimExecution.from_ssp_file(str(ssp), step_size=STEP_NS)
+    index = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
+            for name, i in index.items()}
+    if case == 2:
+        for name, value in case2_parameters(ssp).items():
+            slave, variable = name.split(".", 1)
+            execution.real_initial_value(index[slave], refs[slave][variable], value)
+    return step_and_record(execution, index["controller"], refs["controller"], index["plant"], refs["plant"],
+                           duration)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--tool", choices=("fmpy", "libcosim"), default="fmpy")
+    p.add_argument("--case", type=int, choices=(1, 2), default=1)
+    p.add_argument("--ssp", default=str(DEFAULT_SSP))
+    a = p.parse_args(argv)
+    r = (run_fmpy if a.tool == "fmpy" else run_libcosim)(a.ssp, case=a.case)
+    print(f"{a.tool} from {Path(a.ssp).name}, Case {a.case}: final docking error "
+          f"{100 * r.docking_error():.2f} cm, {r.counters['solves']} solves")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

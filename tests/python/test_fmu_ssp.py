@@ -1,0 +1,73 @@
+"""The SSP package target/fmu/docking.ssp (`make fmu`): a valid SSP 1.0 system whose
+connectors are the FMUs' variables, run by fmpy's and libcosim's SSP loaders, each equal
+bit for bit to the same tool's hand-wired Jacobi loop (tests/python/test_fmu_libcosim.py
+ties those to each other and to the Rust run)."""
+
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.ssp.ssd import find_components, get_connections, read_ssd
+
+import fmpy_closed_loop
+import libcosim_closed_loop
+import ssp_closed_loop
+from fmu_common import FMU_DIR, fmu_path
+
+SSP = FMU_DIR / "docking.ssp"
+
+
+@pytest.fixture(scope="module")
+def ssp():
+    fmu_path("etqmpc"), fmu_path("uuv_plant")
+    assert SSP.is_file(), f"{SSP} is missing: run `make fmu`"
+    return SSP
+
+
+def test_package_is_valid_ssp_wired_from_outputs_to_inputs(ssp, tmp_path):
+    ssd = read_ssd(str(ssp), validate=True)  # the SSP 1.0 schema, as fmpy ships it
+    components = {c.name: c for c in find_components(ssd.system)}
+    assert set(components) == {"controller", "plant"}
+    with zipfile.ZipFile(ssp) as z:
+        for c in components.values():
+            packed = z.read(c.source)
+            # The package holds the FMUs `make fmu` packed just before it.
+            assert packed == (FMU_DIR / c.source.split("/", 1)[1]).read_bytes(), c.source
+            (tmp_path / c.name).write_bytes(packed)
+            md = read_model_description(str(tmp_path / c.name))
+            variables = {v.name: v for v in md.modelVariables}
+            for conn in c.connectors:
+                v = variables.get(conn.name)
+                assert v is not None, f"{c.name} has no variable {conn.name}"
+                assert v.causality == conn.kind, (c.name, conn.name, v.causality, conn.kind)
+    pairs = {(a.parent.name, a.name, b.parent.name, b.name) for a, b in get_connections(ssd.system)}
+    kind = {(c.name, k.name): k.kind for c in components.values() for k in c.connectors}
+    for a_comp, a, b_comp, b in pairs:
+        assert (kind[a_comp, a], kind[b_comp, b]) == ("output", "input"), (a_comp, a, b_comp, b)
+    state = fmpy_closed_loop.STATE
+    assert pairs == ({("plant", n, "controller", f"uuv.{n}") for n in state}
+                     | {("controller", n, "plant", n) for n in fmpy_closed_loop.THRUST})
+
+
+def _same_run(a, b):
+    # Bit for bit: one ulp anywhere changes a bang-bang run within seconds, so any
+    # difference in order, clock or start values shows here.
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.thrust, b.thrust)
+    assert np.array_equal(a.x_end, b.x_end) and a.counters["solves"] == b.counters["solves"]
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_fmpy_runs_the_package_as_its_jacobi_loop(ssp, case):
+    packaged = ssp_closed_loop.run_fmpy(ssp, case=case)
+    wired = fmpy_closed_loop.run(FMU_DIR, case=case, jacobi=True, moving_dock=False, ns_clock=False)
+    _same_run(packaged, wired)
+    assert packaged.docking_error() < 0.03  # the docking tolerance of test_fmu_libcosim.py
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_libcosim_runs_the_package_as_its_hand_wired_loop(ssp, case):
+    packaged = ssp_closed_loop.run_libcosim(ssp, case=case)
+    wired = libcosim_closed_loop.run(FMU_DIR, case=case)
+    _same_run(packaged, wired)
+    assert packaged.docking_error() < 0.03
