@@ -8,7 +8,9 @@ FMU steps on the others' outputs of the step before). fmpy's `simulate_ssp` step
 exact 0.01 s; libcosim on its integer-nanosecond clock, so each tool's run equals its own
 hand-wired Jacobi run (fmpy_closed_loop.py --jacobi, libcosim_closed_loop.py) bit for bit,
 not the other's. Case II applies the package's resources/case2.ssv (the current on the
-plant): fmpy as a parameter set, libcosim as initial values.
+plant): fmpy as a parameter set, libcosim as initial values. (fmpy's runner starts every
+connector at 0.0, not at the FMUs' start values: right for these cases, which start at
+rest at the origin; a start elsewhere would reach the controller one step late.)
 """
 
 import argparse
