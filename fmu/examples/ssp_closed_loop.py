@@ -34,19 +34,18 @@ def _check(ssp):
 
 
 def case2_parameters(ssp):
-    """The package's Case II parameter set: {"plant.dist.X": 100.0, ...}."""
+    """The package's Case II parameter set (fmpy's ParameterSet: plant.dist.X = 100, ...)."""
     from fmpy.ssp.ssd import read_ssv
 
-    return {p.name: float(p.value) for p in read_ssv(str(ssp), resource=CASE2).parameters}
+    return read_ssv(str(ssp), resource=CASE2)
 
 
 def run_fmpy(ssp=DEFAULT_SSP, case=1, duration=20.0):
     """fmpy's SSP runner (validates the SSD against the SSP 1.0 schema first)."""
     from fmpy.ssp.simulation import simulate_ssp
-    from fmpy.ssp.ssd import read_ssv
 
     ssp = _check(ssp)
-    params = read_ssv(str(ssp), resource=CASE2) if case == 2 else None
+    params = case2_parameters(ssp) if case == 2 else None
     rows = simulate_ssp(str(ssp), stop_time=duration, step_size=0.01, parameter_set=params)
     # Row k: the connectors after step k. The state before step k is row k - 1's (the
     # initial state, zero, before the first); the command over step k is row k - 1's too
@@ -72,9 +71,9 @@ def run_libcosim(ssp=DEFAULT_SSP, case=1, duration=20.0):
     refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
             for name, i in index.items()}
     if case == 2:
-        for name, value in case2_parameters(ssp).items():
-            slave, variable = name.split(".", 1)
-            execution.real_initial_value(index[slave], refs[slave][variable], value)
+        for p in case2_parameters(ssp).parameters:
+            slave, variable = p.name.split(".", 1)
+            execution.real_initial_value(index[slave], refs[slave][variable], float(p.value))
     return step_and_record(execution, index["controller"], refs["controller"], index["plant"], refs["plant"],
                            duration)
 

@@ -42,12 +42,25 @@ fn text(lib: &libloading::Library, symbol: &str) -> Result<String, String> {
     }
 }
 
-fn pack(id: &str, target: &Path) -> Result<PathBuf, String> {
+/// `TARGET_DIR/release/libID.so`, loaded, and its path.
+fn load(id: &str, target: &Path) -> Result<(libloading::Library, PathBuf), String> {
     let so = target.join("release").join(format!("lib{id}.so"));
-    let binary = std::fs::read(&so).map_err(|e| format!("{}: {e}", so.display()))?;
     // SAFETY: loading our own cdylib; its initialisers are Rust's and harmless.
     let lib = unsafe { libloading::Library::new(&so) }
         .map_err(|e| format!("cannot load {}: {e}", so.display()))?;
+    Ok((lib, so))
+}
+
+/// `TARGET_DIR/fmu/FILE`, the folder created where it is missing.
+fn output(target: &Path, file: &str) -> Result<PathBuf, String> {
+    let dir = target.join("fmu");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    Ok(dir.join(file))
+}
+
+fn pack(id: &str, target: &Path) -> Result<PathBuf, String> {
+    let (lib, so) = load(id, target)?;
+    let binary = std::fs::read(&so).map_err(|e| format!("{}: {e}", so.display()))?;
     let md = text(&lib, fmi2::SYMBOL_MODEL_DESCRIPTION)?;
     let doc = text(&lib, fmi2::SYMBOL_DOCUMENTATION)?;
     if !md.contains(&format!(r#"modelIdentifier="{id}""#)) {
@@ -56,9 +69,7 @@ fn pack(id: &str, target: &Path) -> Result<PathBuf, String> {
             so.display()
         ));
     }
-    let dir = target.join("fmu");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let out = dir.join(format!("{id}.fmu"));
+    let out = output(target, &format!("{id}.fmu"))?;
     let entries = [
         ("modelDescription.xml".to_string(), md.into_bytes()),
         (format!("binaries/linux64/{id}.so"), binary),
@@ -112,12 +123,14 @@ fn pack_ssp(dir: &Path, target: &Path) -> Result<PathBuf, String> {
         ));
     }
     let read = |p: &Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
-    let mut entries = vec![("SystemStructure.ssd".to_string(), ssd.clone().into_bytes())];
-    for id in &ids {
-        let fmu = target.join("fmu").join(format!("{id}.fmu"));
-        let bytes = read(&fmu).map_err(|e| format!("{e} (pack it first: fmu-pack {id})"))?;
+    let fmus = target.join("fmu");
+    let mut entries = Vec::new();
+    for id in ids {
+        let bytes = read(&fmus.join(format!("{id}.fmu")))
+            .map_err(|e| format!("{e} (pack it first: fmu-pack {id})"))?;
         entries.push((format!("resources/{id}.fmu"), bytes));
     }
+    entries.insert(0, ("SystemStructure.ssd".to_string(), ssd.into_bytes()));
     let resources = dir.join("resources");
     if resources.is_dir() {
         let listing =
@@ -133,73 +146,54 @@ fn pack_ssp(dir: &Path, target: &Path) -> Result<PathBuf, String> {
                 return Err(format!(
                     "{}: FMUs come from {}, not the system folder",
                     p.display(),
-                    target.join("fmu").display()
+                    fmus.display()
                 ));
             }
             entries.push((format!("resources/{file}"), read(&p)?));
         }
     }
-    let out_dir = target.join("fmu");
-    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
-    let out = out_dir.join(format!("{name}.ssp"));
+    let out = output(target, &format!("{name}.ssp"))?;
     write_zip(&out, &entries)?;
     Ok(out)
 }
 
 /// `fmu-pack --markdown ID [TARGET_DIR]`: the variable table of the built binary.
 fn markdown(id: &str, target: &Path) -> Result<String, String> {
-    let so = target.join("release").join(format!("lib{id}.so"));
-    // SAFETY: as in `pack`.
-    let lib = unsafe { libloading::Library::new(&so) }
-        .map_err(|e| format!("cannot load {}: {e}", so.display()))?;
-    text(&lib, fmi2::SYMBOL_MARKDOWN)
+    text(&load(id, target)?.0, fmi2::SYMBOL_MARKDOWN)
 }
 
+const USAGE: &str = "usage: fmu-pack MODEL_ID [TARGET_DIR] | --markdown MODEL_ID [TARGET_DIR] \
+                     | --ssp SYSTEM_DIR [TARGET_DIR]";
+
 fn main() -> ExitCode {
-    let mut args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().map(String::as_str) == Some("--markdown") {
-        args.remove(0);
-        let target = args
-            .get(1)
-            .map_or_else(|| PathBuf::from("target"), PathBuf::from);
-        return match args.first().map(|id| markdown(id, &target)) {
-            Some(Ok(table)) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Some(Err(e)) => {
-                eprintln!("fmu-pack: {e}");
-                ExitCode::FAILURE
-            }
-            None => {
-                eprintln!("usage: fmu-pack --markdown MODEL_ID [TARGET_DIR]");
-                ExitCode::from(2)
-            }
-        };
-    }
-    if args.first().map(String::as_str) == Some("--ssp") {
-        let (dir, target) = match &args[1..] {
-            [dir] => (PathBuf::from(dir), PathBuf::from("target")),
-            [dir, t] => (PathBuf::from(dir), PathBuf::from(t)),
-            _ => {
-                eprintln!("usage: fmu-pack --ssp SYSTEM_DIR [TARGET_DIR]");
-                return ExitCode::from(2);
-            }
-        };
-        return report(pack_ssp(&dir, &target));
-    }
-    let (id, target) = match args.as_slice() {
-        [id] => (id.clone(), PathBuf::from("target")),
-        [id, t] => (id.clone(), PathBuf::from(t)),
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    // An optional mode flag, then the operand and an optional target folder.
+    let (mode, rest) = match args.first().map(String::as_str) {
+        Some(flag @ ("--markdown" | "--ssp")) => (flag, &args[1..]),
+        _ => ("", &args[..]),
+    };
+    let (operand, target) = match rest {
+        [op] => (op.as_str(), PathBuf::from("target")),
+        [op, t] => (op.as_str(), PathBuf::from(t)),
         _ => {
-            eprintln!(
-                "usage: fmu-pack MODEL_ID [TARGET_DIR] | --markdown MODEL_ID [TARGET_DIR] \
-                 | --ssp SYSTEM_DIR [TARGET_DIR]"
-            );
+            eprintln!("{USAGE}");
             return ExitCode::from(2);
         }
     };
-    report(pack(&id, &target))
+    match mode {
+        "--markdown" => match markdown(operand, &target) {
+            Ok(table) => {
+                print!("{table}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("fmu-pack: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        "--ssp" => report(pack_ssp(Path::new(operand), &target)),
+        _ => report(pack(operand, &target)),
+    }
 }
 
 /// "packed PATH" on success, the reason on stderr otherwise.

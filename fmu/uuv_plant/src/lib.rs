@@ -79,11 +79,11 @@ impl Model for Plant {
             );
         }
         for i in 0..4 {
-            let what = match i {
-                0 => "disturbance force along north (NED; rotated into the body frame)",
-                1 => "disturbance force along east (NED; rotated into the body frame)",
-                2 => "disturbance force along down (NED; rotated into the body frame)",
-                _ => "disturbance yaw moment",
+            let what = match ["north", "east", "down"].get(i) {
+                Some(axis) => {
+                    format!("disturbance force along {axis} (NED; rotated into the body frame)")
+                }
+                None => "disturbance yaw moment".to_string(),
             };
             v.push(
                 Variable::real(format!("dist.{}", WRENCH_NAMES[i]), move |p: &mut Self| {
