@@ -223,9 +223,18 @@ impl Params {
                 self.quant_frame
             )
         })?;
-        if self.n < 1 {
-            return Err(format!("parameter `N` must be >= 1, got {}", self.n));
-        }
+        // A negative `N` would wrap in the conversion below; it gets the
+        // settings' own range message, as an over-range `N` does.
+        let horizon = usize::try_from(self.n).map_err(|_| {
+            describe(
+                "nmpc.horizon",
+                &format!(
+                    "must be an integer in [1, {}], got {}",
+                    controller::nmpc::MAX_HORIZON,
+                    self.n
+                ),
+            )
+        })?;
         let first_qp_min_horizon = min_horizon(
             self.qp_first_active_set_min_horizon,
             "nmpc.qpFirstActiveSetMinHorizon",
@@ -240,7 +249,7 @@ impl Params {
         )?;
         let mut s = ControllerSettings::default();
         s.nmpc.dt = self.ts;
-        s.nmpc.horizon = self.n as usize;
+        s.nmpc.horizon = horizon;
         s.trigger.sigma = self.sigma;
         s.planner.td = self.td;
         s.thrusters.u_max = self.thrust_max;
@@ -306,6 +315,20 @@ mod tests {
             assert!(e.contains(name), "{name}: {e}");
         }
         assert!(Params::default().settings().is_ok());
+    }
+
+    #[test]
+    fn an_out_of_range_horizon_names_its_range_on_either_side() {
+        for n in [-3, 0, 201] {
+            let p = Params {
+                n,
+                ..Params::default()
+            };
+            let e = p.settings().unwrap_err();
+            let want =
+                format!("parameter `N` (nmpc.horizon): must be an integer in [1, 200], got {n}");
+            assert_eq!(e, want);
+        }
     }
 
     #[test]
