@@ -187,6 +187,7 @@ pub unsafe fn reset<M: Model>(c: fmi2Component) -> Status {
         guarded::<M>(c, Func::Reset, |inst| {
             inst.model.reset();
             inst.state = FmiState::Instantiated;
+            inst.stopped_by = None;
             inst.time = 0.0;
             inst.dirty = true;
             Ok(Status::Ok)
@@ -395,6 +396,7 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> 
             inst.model.load_state(payload)?;
             inst.time = header.time;
             inst.state = header.state;
+            inst.stopped_by = None;
             inst.dirty = true;
             Ok(Status::Ok)
         })

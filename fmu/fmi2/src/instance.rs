@@ -25,6 +25,12 @@ pub struct Instance<M: Model> {
     /// Values were set in Instantiated/InitializationMode since the last
     /// `calculate_initial_unknowns`.
     pub(crate) dirty: bool,
+    /// The logged message of the error or panic that stopped the instance
+    /// (Terminated or Fatal by an error), repeated in the refusal of every
+    /// later call: importers that go on stepping after an `fmi2Error` (ecos
+    /// does, logging it only at its debug level) then still show the cause.
+    /// Cleared where the state is set anew (`fmi2Reset`, `fmi2SetFMUstate`).
+    pub(crate) stopped_by: Option<String>,
 }
 
 /// Text to a C string, with interior NULs replaced so nothing is lost silently.
@@ -78,6 +84,7 @@ impl<M: Model> Instance<M> {
             guid,
             model: M::new(),
             dirty: true,
+            stopped_by: None,
         }
     }
 
@@ -225,10 +232,14 @@ pub(crate) unsafe fn guarded<M: Model>(
         return Status::Error;
     };
     if !func.allowed_in(inst.state) {
+        let cause = match &inst.stopped_by {
+            Some(msg) => format!(", which an earlier error put it in: {msg}"),
+            None => String::new(),
+        };
         inst.log(
             Status::Error,
             &format!(
-                "{}: illegal call sequence: not allowed in state {:?}",
+                "{}: illegal call sequence: not allowed in state {:?}{cause}",
                 func.name(),
                 inst.state
             ),
@@ -242,21 +253,20 @@ pub(crate) unsafe fn guarded<M: Model>(
         Ok(Ok(status)) => status,
         Ok(Err(msg)) => {
             let inst = unsafe { &mut *raw };
-            inst.log(Status::Error, &format!("{}: {msg}", func.name()));
+            let msg = format!("{}: {msg}", func.name());
+            inst.log(Status::Error, &msg);
             inst.state = FmiState::Terminated;
+            inst.stopped_by = Some(msg);
             Status::Error
         }
         Err(payload) => {
             let inst = unsafe { &mut *raw };
             inst.state = FmiState::Fatal;
             let text = panic_text(payload.as_ref());
+            let msg = format!("{}: internal error (panic): {text}", func.name());
             // The logger itself could panic only if it is Rust; contain that too.
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                inst.log(
-                    Status::Fatal,
-                    &format!("{}: internal error (panic): {text}", func.name()),
-                )
-            }));
+            let _ = catch_unwind(AssertUnwindSafe(|| inst.log(Status::Fatal, &msg)));
+            inst.stopped_by = Some(msg);
             Status::Fatal
         }
     }

@@ -278,8 +278,35 @@ fn panic_becomes_fatal_and_nothing_else_is_allowed() {
             Status::Error
         );
         assert_eq!(e::reset::<Toy>(c), Status::Error);
+        assert!(stopped_by(c).unwrap().contains("crash requested"));
         e::free_instance::<Toy>(c);
     }
+}
+
+fn stopped_by(c: fmi2Component) -> Option<String> {
+    unsafe { crate::instance::instance::<Toy>(c) }
+        .unwrap()
+        .stopped_by
+        .clone()
+}
+
+#[test]
+fn the_error_that_stopped_an_instance_is_kept_until_reset() {
+    let c = toy_in(FmiState::StepComplete);
+    unsafe {
+        let (vr, mut y) = ([99u32], 0.0);
+        assert_eq!(e::get_real::<Toy>(c, vr.as_ptr(), 1, &mut y), Status::Error);
+        assert_eq!(state(c), FmiState::Terminated);
+        let cause = stopped_by(c).expect("the error is kept");
+        assert!(cause.starts_with("fmi2GetReal: "), "{cause}");
+        // A normal terminate never sets it; a reset clears it.
+        assert_eq!(e::reset::<Toy>(c), Status::Ok);
+        assert_eq!(stopped_by(c), None);
+        e::free_instance::<Toy>(c);
+    }
+    let c = toy_in(FmiState::Terminated);
+    assert_eq!(stopped_by(c), None);
+    unsafe { e::free_instance::<Toy>(c) };
 }
 
 #[test]

@@ -728,6 +728,17 @@ fn invalid_parameters_fail_at_exit_init_naming_the_parameter() {
             "{name}: {log:?}"
         );
         assert_eq!(c.step(0.0, 0.01), Status::Error);
+        // An importer that steps on after the error (ecos does) still logs why.
+        let later = c.take_log();
+        assert!(
+            later
+                .iter()
+                .any(|l| l.message.contains("illegal call sequence")
+                    && l.message
+                        .contains("an earlier error put it in: fmi2ExitInitializationMode: ")
+                    && l.message.contains(name)),
+            "{name}: {later:?}"
+        );
     }
 }
 
