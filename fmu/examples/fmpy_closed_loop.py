@@ -146,11 +146,27 @@ def run(fmu_dir, case=1, duration=20.0, h=0.01, jacobi=False, moving_dock=True, 
     return Result(np.array(ts), np.array(xs), np.array(us), x_end, steps * h, counters, thrust_max)
 
 
+DEFAULT_FMU_DIR = Path(__file__).resolve().parents[2] / "target" / "fmu"
+
+
+def engine_main(doc, tool, run_loop, argv=None):
+    """The command line of a hand-wired engine example (libcosim, ecos): `--case`, `--fmu-dir`;
+    `run_loop(fmu_dir, case=...)` returns a Result."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--case", type=int, choices=(1, 2), default=1)
+    p.add_argument("--fmu-dir", default=str(DEFAULT_FMU_DIR))
+    a = p.parse_args(argv)
+    r = run_loop(a.fmu_dir, case=a.case)
+    print(f"{tool} closed loop, Case {a.case}: final docking error {100 * r.docking_error():.2f} cm, "
+          f"{r.counters['solves']} solves")
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--case", type=int, choices=(1, 2), default=1)
     p.add_argument("--jacobi", action="store_true", help="Jacobi order (libcosim's) instead of Gauss-Seidel")
-    p.add_argument("--fmu-dir", default=str(Path(__file__).resolve().parents[2] / "target" / "fmu"))
+    p.add_argument("--fmu-dir", default=str(DEFAULT_FMU_DIR))
     a = p.parse_args(argv)
     for name in ("etqmpc.fmu", "uuv_plant.fmu"):
         if not (Path(a.fmu_dir) / name).is_file():

@@ -8,7 +8,6 @@ integer nanoseconds (libcosimpy 0.0.6 truncates a float step to 0 and crashes), 
 FMU path crashes the process, so the paths are checked first.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy.CosimSlave import CosimLocalSlave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at  # noqa: E402
+from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at, engine_main  # noqa: E402
 
 STEP_NS = 10_000_000  # h = 0.01 s
 
@@ -74,14 +73,7 @@ def step_and_record(execution, ctrl, vc, plant, vp, duration):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--case", type=int, choices=(1, 2), default=1)
-    p.add_argument("--fmu-dir", default=str(Path(__file__).resolve().parents[2] / "target" / "fmu"))
-    a = p.parse_args(argv)
-    r = run(a.fmu_dir, case=a.case)
-    print(f"libcosim closed loop, Case {a.case}: final docking error {100 * r.docking_error():.2f} cm, "
-          f"{r.counters['solves']} solves")
-    return 0
+    return engine_main(__doc__, "libcosim", run, argv)
 
 
 if __name__ == "__main__":

@@ -1,14 +1,16 @@
-"""The docking loop from its SSP package (target/fmu/docking.ssp) in fmpy and in libcosim.
+"""The docking loop from its SSP package (target/fmu/docking.ssp) in fmpy, libcosim and ecos.
 
-    .venv/bin/python fmu/examples/ssp_closed_loop.py [--tool fmpy|libcosim] [--case 1|2] [--ssp PATH]
+    .venv/bin/python fmu/examples/ssp_closed_loop.py [--tool fmpy|libcosim|ecos] [--case 1|2]
+        [--ssp PATH]
 
 `make fmu` packs fmu/ssp/docking/SystemStructure.ssd with both FMUs: the connections are in
-the package, so neither tool is told how to wire the loop. Both run it in Jacobi order (every
-FMU steps on the others' outputs of the step before). fmpy's `simulate_ssp` steps on an
-exact 0.01 s; libcosim on its integer-nanosecond clock, so each tool's run equals its own
-hand-wired Jacobi run (fmpy_closed_loop.py --jacobi, libcosim_closed_loop.py) bit for bit,
-not the other's. Case II applies the package's resources/case2.ssv (the current on the
-plant): fmpy as a parameter set, libcosim as initial values. (fmpy's runner starts every
+the package, so no tool is told how to wire the loop. All three run it in Jacobi order (every
+FMU steps on the others' outputs of the step before). fmpy's `simulate_ssp` and ecos step
+each FMU by exactly 0.01 s; libcosim on its integer-nanosecond clock, so each tool's run
+equals its own hand-wired Jacobi run (fmpy_closed_loop.py --jacobi, libcosim_closed_loop.py,
+ecos_closed_loop.py) bit for bit, and fmpy's equals ecos's. Case II applies the package's
+resources/case2.ssv (the current on the plant): fmpy as a parameter set, libcosim as
+initial values, ecos as values set before its initialization. (fmpy's runner starts every
 connector at 0.0, not at the FMUs' start values: right for these cases, which start at
 rest at the origin; a start elsewhere would reach the controller one step late.)
 """
@@ -78,13 +80,34 @@ def run_libcosim(ssp=DEFAULT_SSP, case=1, duration=20.0):
                            duration)
 
 
+def run_ecos(ssp=DEFAULT_SSP, case=1, duration=20.0):
+    """ecos's SSP loader, on a fixed 10 ms step (its clock adds h in double: the same run
+    as fmpy's, bit for bit)."""
+    from ecospy import EcosLib, EcosSimulation
+    from ecos_closed_loop import STEP, step_and_record
+
+    ssp = _check(ssp)
+    EcosLib.set_log_level("warn")  # see ecos_closed_loop.py: errors show at "debug"
+    with EcosSimulation(ssp_path=str(ssp), step_size=STEP) as sim:
+        if case == 2:
+            for p in case2_parameters(ssp).parameters:
+                sim.set_real(p.name.replace(".", "::", 1), float(p.value))
+        sim.init()
+        result = step_and_record(sim, duration)
+        sim.terminate()
+    return result
+
+
+RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim, "ecos": run_ecos}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--tool", choices=("fmpy", "libcosim"), default="fmpy")
+    p.add_argument("--tool", choices=tuple(RUNNERS), default="fmpy")
     p.add_argument("--case", type=int, choices=(1, 2), default=1)
     p.add_argument("--ssp", default=str(DEFAULT_SSP))
     a = p.parse_args(argv)
-    r = (run_fmpy if a.tool == "fmpy" else run_libcosim)(a.ssp, case=a.case)
+    r = RUNNERS[a.tool](a.ssp, case=a.case)
     print(f"{a.tool} from {Path(a.ssp).name}, Case {a.case}: final docking error "
           f"{100 * r.docking_error():.2f} cm, {r.counters['solves']} solves")
     return 0

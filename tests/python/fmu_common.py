@@ -4,6 +4,8 @@ closed-loop drivers) on the path."""
 
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = ROOT / "target" / "fmu"
 ETQMPC_CLI = ROOT / "target" / "release" / "etqmpc"
@@ -14,3 +16,10 @@ def fmu_path(name):
     p = FMU_DIR / f"{name}.fmu"
     assert p.is_file(), f"{p} is missing: run `make fmu` (make test and make py-test do)"
     return p
+
+
+def assert_same_run(a, b):
+    """Two closed-loop Results are the same run bit for bit: one ulp anywhere changes a
+    bang-bang run within seconds, so any difference in order, clock or start values shows."""
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.thrust, b.thrust)
+    assert np.array_equal(a.x_end, b.x_end) and a.counters["solves"] == b.counters["solves"]

@@ -15,7 +15,7 @@ def _snippets():
     return re.findall(r"```python\n(.*?)```", section, flags=re.S)
 
 
-@pytest.mark.parametrize("index, expected", [(0, "[751]"), (1, "[1668]"), (2, "[1672, 1668]")])
+@pytest.mark.parametrize("index, expected", [(0, "[751]"), (1, "[1668]"), (2, "1672"), (3, "[1672, 1668, 1672]")])
 def test_readme_snippet_runs(index, expected):
     fmu_path("etqmpc"), fmu_path("uuv_plant")  # libcosim would crash on a missing file
     code = _snippets()[index]

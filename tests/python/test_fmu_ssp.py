@@ -1,19 +1,19 @@
 """The SSP package target/fmu/docking.ssp (`make fmu`): a valid SSP 1.0 system whose
-connectors are the FMUs' variables, run by fmpy's and libcosim's SSP loaders, each equal
-bit for bit to the same tool's hand-wired Jacobi loop (tests/python/test_fmu_libcosim.py
-ties those to each other and to the Rust run)."""
+connectors are the FMUs' variables, run by fmpy's, libcosim's and ecos's SSP loaders, each
+equal bit for bit to the same tool's hand-wired Jacobi loop (tests/python/test_fmu_libcosim.py
+and test_fmu_ecos.py tie those to each other and to the Rust run)."""
 
 import zipfile
 
-import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.ssp.ssd import find_components, get_connections, read_ssd
 
+import ecos_closed_loop
 import fmpy_closed_loop
 import libcosim_closed_loop
 import ssp_closed_loop
-from fmu_common import FMU_DIR, fmu_path
+from fmu_common import FMU_DIR, assert_same_run, fmu_path
 
 SSP = FMU_DIR / "docking.ssp"
 
@@ -50,18 +50,11 @@ def test_package_is_valid_ssp_wired_from_outputs_to_inputs(ssp, tmp_path):
                      | {("controller", n, "plant", n) for n in fmpy_closed_loop.THRUST})
 
 
-def _same_run(a, b):
-    # Bit for bit: one ulp anywhere changes a bang-bang run within seconds, so any
-    # difference in order, clock or start values shows here.
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.thrust, b.thrust)
-    assert np.array_equal(a.x_end, b.x_end) and a.counters["solves"] == b.counters["solves"]
-
-
 @pytest.mark.parametrize("case", [1, 2])
 def test_fmpy_runs_the_package_as_its_jacobi_loop(ssp, case):
     packaged = ssp_closed_loop.run_fmpy(ssp, case=case)
     wired = fmpy_closed_loop.run(FMU_DIR, case=case, jacobi=True, moving_dock=False, ns_clock=False)
-    _same_run(packaged, wired)
+    assert_same_run(packaged, wired)
     assert packaged.docking_error() < 0.03  # the docking tolerance of test_fmu_libcosim.py
 
 
@@ -69,5 +62,13 @@ def test_fmpy_runs_the_package_as_its_jacobi_loop(ssp, case):
 def test_libcosim_runs_the_package_as_its_hand_wired_loop(ssp, case):
     packaged = ssp_closed_loop.run_libcosim(ssp, case=case)
     wired = libcosim_closed_loop.run(FMU_DIR, case=case)
-    _same_run(packaged, wired)
+    assert_same_run(packaged, wired)
+    assert packaged.docking_error() < 0.03
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_ecos_runs_the_package_as_its_hand_wired_loop(ssp, case):
+    packaged = ssp_closed_loop.run_ecos(ssp, case=case)
+    wired = ecos_closed_loop.run(FMU_DIR, case=case)
+    assert_same_run(packaged, wired)
     assert packaged.docking_error() < 0.03
