@@ -23,33 +23,46 @@ from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at,
 STEP = 0.01  # h, s
 
 
+def fmu_paths(fmu_dir):
+    """The two FMUs in `fmu_dir` by instance kind, checked to exist (ecos's own message
+    would not say which file is missing)."""
+    fmu_dir = Path(fmu_dir)
+    paths = {"controller": fmu_dir / "etqmpc.fmu", "plant": fmu_dir / "uuv_plant.fmu"}
+    for p in paths.values():
+        if not p.is_file():
+            raise FileNotFoundError(f"{p}: run `make fmu` first")
+    return paths
+
+
+def wire(ss, paths, controller="controller", plant="plant"):
+    """Adds one docking loop to the EcosSimulationStructure `ss`: the two FMUs of `paths`
+    as the instances `controller` and `plant`, the state fed back, the thrusts forward."""
+    ss.add_model(controller, str(paths["controller"]))
+    ss.add_model(plant, str(paths["plant"]))
+    for n in STATE:
+        ss.make_real_connection(f"{plant}::{n}", f"{controller}::uuv.{n}")
+    for n in THRUST:
+        ss.make_real_connection(f"{controller}::{n}", f"{plant}::{n}")
+
+
 def structure(fmu_dir):
     """An EcosSimulationStructure of the two FMUs as `controller` and `plant`, wired."""
     from ecospy import EcosSimulationStructure
 
-    fmu_dir = Path(fmu_dir)
-    paths = {name: fmu_dir / f"{name}.fmu" for name in ("etqmpc", "uuv_plant")}
-    for p in paths.values():
-        if not p.is_file():  # ecos's message would not say which file
-            raise FileNotFoundError(f"{p}: run `make fmu` first")
+    paths = fmu_paths(fmu_dir)
     ss = EcosSimulationStructure()
-    ss.add_model("controller", str(paths["etqmpc"]))
-    ss.add_model("plant", str(paths["uuv_plant"]))
-    for n in STATE:
-        ss.make_real_connection(f"plant::{n}", f"controller::uuv.{n}")
-    for n in THRUST:
-        ss.make_real_connection(f"controller::{n}", f"plant::{n}")
+    wire(ss, paths)
     return ss
 
 
-def set_case(sim, case):
+def set_case(sim, case, controller="controller", plant="plant"):
     """The scenario's inputs, set before `init`: the dock at t = 0 (hov.* held there, as in
     libcosim's run; with the default absolute quantizer frame they only enter the planning)
     and the current of `case` on the plant."""
     for n, v in zip(HOV, dock_at(0.0)):
-        sim.set_real(f"controller::{n}", v)
+        sim.set_real(f"{controller}::{n}", v)
     for n, v in zip(DIST, CURRENT[case]):
-        sim.set_real(f"plant::{n}", v)
+        sim.set_real(f"{plant}::{n}", v)
 
 
 def step_and_record(sim, duration):

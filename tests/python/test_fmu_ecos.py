@@ -1,8 +1,9 @@
 """The two FMUs in ecos (ecospy 0.7.2: a C++ co-simulation engine with its own FMI importer,
 fmi4c): wired by hand they run Case I and II as fmpy's Jacobi loop on an exact 0.01 s, bit
 for bit (ecos steps every FMU by exactly h; test_fmu_ssp.py ties its SSP run to this one),
-and a parameter the controller refuses shows in ecos's log on every later step, since ecos
-goes on stepping after an fmi2Error."""
+two loops in one simulation each run as they do alone, and a parameter the controller
+refuses shows in ecos's log on every later step, since ecos goes on stepping after an
+fmi2Error."""
 
 import numpy as np
 import pytest
@@ -51,3 +52,28 @@ def test_a_refused_parameter_is_in_ecos_log_at_every_later_step(fmus, capfd):
     assert log.count(later) == steps, log
     # The stopped controller never solved, and its outputs stay at their start values.
     assert solves == 0 and thrust == [0.0] * 6
+
+
+def test_two_loops_in_one_simulation_each_run_as_alone(fmus):
+    # Case I and Case II side by side: four instances of two shared libraries in one
+    # engine share nothing, so each loop's end state after 20 s (where one ulp anywhere
+    # would have grown to a visible difference) equals its run alone, bit for bit.
+    from ecospy import EcosSimulation, EcosSimulationStructure
+
+    paths = ecos_closed_loop.fmu_paths(FMU_DIR)
+    names = {case: (f"controller{case}", f"plant{case}") for case in (1, 2)}
+    with EcosSimulationStructure() as ss:
+        for ctrl, plant in names.values():
+            ecos_closed_loop.wire(ss, paths, ctrl, plant)
+        with EcosSimulation(structure=ss, step_size=ecos_closed_loop.STEP) as sim:
+            for case, (ctrl, plant) in names.items():
+                ecos_closed_loop.set_case(sim, case, ctrl, plant)
+            sim.init()
+            sim.step(2000)
+            ends = {case: ([sim.get_real(f"{plant}::{n}") for n in fmpy_closed_loop.STATE],
+                           sim.get_integer(f"{ctrl}::solves"))
+                    for case, (ctrl, plant) in names.items()}
+            sim.terminate()
+    for case in (1, 2):
+        alone = ecos_closed_loop.run(FMU_DIR, case=case)
+        assert ends[case] == (list(alone.x_end), alone.counters["solves"]), case
