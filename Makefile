@@ -42,9 +42,9 @@ demo: build fmu py-venv
 	@echo "== [5/8] Quantizer frame, input-rate weight and trigger weight"
 	$(RELEASE_BIN) study --case 1 --out $(RESULTS)/study1
 	$(RELEASE_BIN) study --case 2 --out $(RESULTS)/study2
-	@echo "== [6/8] The controller and plant FMUs in closed loop in fmpy (Case I), and from the SSP package"
-	$(VENV)/bin/python fmu/examples/fmpy_closed_loop.py --case 1 --fmu-dir target/fmu
-	$(VENV)/bin/python fmu/examples/ssp_closed_loop.py --tool fmpy --ssp target/fmu/docking.ssp
+	@echo "== [6/8] The controller and plant FMUs in closed loop in fmpy, libcosim and ecos (Case I), by hand and from the SSP package"
+	$(VENV)/bin/python fmu/examples/crosstool.py --fmu-dir target/fmu --ssp target/fmu/docking.ssp \
+		--rust-csv $(RESULTS)/case1/etqmpc.csv --out $(RESULTS)/fmu
 	@echo "== [7/8] The controller FMU against the MuJoCo fluid plant (Case II, renders)"
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/plant_mujoco dock --fmu target/fmu/etqmpc.fmu --case 2 \
 		--fidelity fluid --out $(RESULTS)/mujoco_case2
@@ -80,7 +80,7 @@ py-test: fmu build
 
 # The demo's report in headless Chromium on a 2 s demo: every image loads; screenshot
 # target/report.png (report/check_report.py).
-report-test: build py-venv
+report-test: build fmu py-venv
 	$(VENV)/bin/python report/check_report.py --screenshot target/report.png
 
 test: lint rust-test fmu-valgrind py-test report-test

@@ -5,8 +5,10 @@
 
 1. A small demo on short inputs into a temporary results folder: `etqmpc dock --config` for
    Case I and II with a 2 s duration (every controller), `etqmpc sweep` with two sigmas per case, a 2-seed
-   `etqmpc reliability` (no benchmark: its section says so).
-2. `report/make_report.py` on that folder.
+   `etqmpc reliability` (no benchmark: its section says so), and 2 s of Case I in every FMU
+   importer (`fmu/examples/crosstool.py`, tied to the Case I run).
+2. `report/make_report.py` on that folder; its cross-tool section must show all six ties of the
+   importer runs as bit for bit.
 3. Headless Chromium opens a copy of report.html (file:// URL, same folder, so the same relative
    image paths) with a script appended that, after the load event, writes a verdict into the DOM:
    how many <img> there are and which have naturalWidth == 0 (broken). `--dump-dom` prints the DOM;
@@ -84,11 +86,17 @@ def main() -> int:
                  "--out", str(res / f"sweep{case}")])
         run([a.bin, "reliability", "--config", str(tmp / "case2.toml"), "--seeds", "2", "--loss", "0,0.1",
              "--latency", "0", "--bandwidth", "none", "--out", str(res / "reliability")])
+        run([sys.executable, str(ROOT / "fmu/examples/crosstool.py"), "--duration", "2",
+             "--rust-csv", str(res / "case1" / "etqmpc.csv"), "--out", str(res / "fmu")])
         log("report generator")
         subprocess.run([sys.executable, str(ROOT / "report/make_report.py"), "--results", str(res),
                         "--bench", str(tmp / "no-bench/summary.json")], check=True)
         report = res / "report.html"
         page = report.read_text()
+        ties = page.count("<td>bit for bit</td>")
+        if ties != 6 or "<b>different</b>" in page:
+            log(f"FAIL: the cross-tool section shows {ties} of the 6 importer ties as bit for bit")
+            return 1
         expected = len(re.findall(r"<img\b", page))
         check = res / "report_check.html"
         check.write_text(page.replace("</body>", VERDICT_JS + "</body>"))

@@ -503,23 +503,48 @@ def reliability_section(rep: Report, path: Path) -> None:
                            "pos err p95 (mm)", "vel err median (cm/s)", "bits/s", "solves"], rows))
 
 
+def importers_table(rep: Report, path: Path) -> None:
+    """This run's Case I in every FMU importer (fmu/examples/crosstool.py, `make demo` step 6):
+    the runs, and which of them are the same run bit for bit."""
+    x = load_json(path)
+    if not x:
+        rep.body.append(f'<p class="missing">FMU importer runs not produced in this run '
+                        f"({html.escape(str(path))} missing: <code>fmu/examples/crosstool.py</code>).</p>")
+        return
+    rep.p(f"This run: Case I ({fmt(x.get('duration_s'))} s) of <code>etqmpc.fmu</code> + "
+          "<code>uuv_plant.fmu</code> in each importer, wired by hand and from the SSP package "
+          "<code>docking.ssp</code> (<code>fmu/examples/crosstool.py</code>):")
+    rows = [[html.escape(name), html.escape(r["tool"]), html.escape(r["order"]), r["solves"],
+             100 * r["final_docking_error_m"], r["wall_s"]] for name, r in x.get("runs", {}).items()]
+    rep.body.append(table(["run", "importer", "order and clock", "solves", "final docking error (cm)",
+                           "wall (s)"], rows))
+    rows = []
+    for t in x.get("ties", {}).values():
+        verdict = ("bit for bit" if t["bit_identical"] else
+                   f"<b>different</b>: max |dx| {t['max_state_diff']:.3g}, max |du| {t['max_thrust_diff_N']:.3g} N")
+        rows.append([html.escape(t["run"]), html.escape(t["reference"]), verdict, html.escape(t["why"])])
+    rep.body.append(table(["run", "the same run as", "states and thrusts", "why they must be"], rows, "text"))
+
+
 def crosstool_section(rep: Report) -> None:
-    rep.section("crosstool", "Cross-tool: Rust plant, MuJoCo, the FMU in fmpy and libcosim")
-    rep.p("What the test suite establishes (<code>tests/python/</code>, <code>fmu/tests/</code>; "
-          "numbers from the last full <code>make test</code>, see README):")
-    rep.body.append(table(["check", "result"], [
-        ["<code>etqmpc.fmu</code> + <code>uuv_plant.fmu</code> in fmpy, Gauss-Seidel, Case I",
-         "bit for bit the Rust run of <code>etqmpc dock --case 1</code> (741 solves)"],
-        ["the same FMUs in libcosim (Jacobi order)",
-         "docks (1662 solves); fmpy driven in Jacobi order on the same clock reproduces it bit for bit"],
-        ["<code>fmpy validate</code> on both FMUs", "No problems found"],
-        ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> vs <code>uuv_plant.fmu</code> + "
-         "<code>etqmpc.fmu</code>, Case I", "RMS position difference 0.45 cm; docked, capture 13.57 s"],
-        ["MuJoCo <code>matched</code> vs Rust RK4, open loop, re-synchronised every 1 s",
-         "0.44 cm / 0.81 deg at timestep 0.01 s, 0.08 cm / 0.15 deg at 0.002 s"],
+    rep.section("crosstool", "Cross-tool: Rust plant, MuJoCo, the FMU in fmpy, libcosim and ecos")
+    importers_table(rep, rep.results / "fmu" / "crosstool.json")
+    rep.p("What the test suite asserts beyond this run (<code>make test</code>; the figures of the "
+          "last full run are in README's MuJoCo section):")
+    rep.body.append(table(["check", "bound the test holds", "test"], [
+        ["<code>fmpy validate</code> on both FMUs", "no problems found",
+         "<code>tests/python/test_fmu_validate.py</code>"],
+        ["the importers above, Case I and II", "the same ties, bit for bit",
+         "<code>tests/python/test_fmu_{closed_loop,libcosim,ecos,ssp}.py</code>"],
+        ["MuJoCo <code>matched</code> + <code>etqmpc.fmu</code> against <code>uuv_plant.fmu</code> + "
+         "<code>etqmpc.fmu</code>, Case I", "RMS position difference below 5 cm; docked within 5 cm",
+         "<code>tests/python/test_mujoco_closed_loop.py</code>"],
+        ["MuJoCo <code>matched</code> against the Rust RK4 model, open loop, re-synchronised every 1 s",
+         "below 15 cm and 3 deg at timestep 0.01 s, 4x smaller at 0.002 s",
+         "<code>tests/python/test_mujoco_matched_rust.py</code>"],
         ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
-         "both dock: Case I captured at 15.30 s (0.60 cm), Case II at 13.43 s (0.52 cm); roll at most "
-         "3.3 deg, pitch 7.6 deg (passive: BG 20 cm and tail fins)"],
+         "docked within 5 cm, |thrust| at most 500 N, roll and pitch below 10 deg, no solver failure",
+         "<code>tests/python/test_mujoco_closed_loop.py</code>"],
     ], "text"))
     d = rep.results / "mujoco_case2"
     s = load_json(d / "summary.json")

@@ -1,0 +1,51 @@
+"""fmu/examples/crosstool.py, the table behind the report's cross-tool section: on 2 s of Case I
+every importer run is tied to its reference bit for bit, and a tie that does not hold is
+reported as different, with the script's exit status 1."""
+
+import csv
+import json
+import math
+import subprocess
+
+import pytest
+
+import crosstool
+from fmu_common import ETQMPC_CLI, fmu_path
+
+DURATION = "2"
+
+
+@pytest.fixture(scope="module")
+def rust_csv(tmp_path_factory):
+    fmu_path("etqmpc"), fmu_path("uuv_plant")
+    assert ETQMPC_CLI.is_file(), f"{ETQMPC_CLI} is missing: run `make build` (make test does)"
+    d = tmp_path_factory.mktemp("rust")
+    (d / "case1.toml").write_text(f"case = 1\nduration = {DURATION}\n")
+    subprocess.run([str(ETQMPC_CLI), "dock", "--config", str(d / "case1.toml"), "--controller", "etqmpc",
+                    "--out", str(d)], check=True, capture_output=True)
+    return d / "etqmpc.csv"
+
+
+def test_every_importer_run_is_tied_bit_for_bit(rust_csv, tmp_path):
+    assert crosstool.main(["--duration", DURATION, "--rust-csv", str(rust_csv), "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "crosstool.json").read_text())
+    assert len(doc["runs"]) == 8 and len(doc["ties"]) == 6
+    for t in doc["ties"].values():
+        assert t["bit_identical"] and t["max_state_diff"] == 0.0 and t["max_thrust_diff_N"] == 0.0, t
+        if t["reference"] in doc["runs"]:
+            assert doc["runs"][t["run"]]["solves"] == doc["runs"][t["reference"]]["solves"]
+
+
+def test_a_tie_that_does_not_hold_is_reported(rust_csv, tmp_path):
+    # One thrust of the Rust run moved by one ulp: the Gauss-Seidel tie must say so.
+    rows = list(csv.reader(rust_csv.open()))
+    col = rows[0].index("u3")
+    rows[101][col] = repr(math.nextafter(float(rows[101][col]), math.inf))
+    bad = tmp_path / "etqmpc.csv"
+    with bad.open("w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    assert crosstool.main(["--duration", DURATION, "--rust-csv", str(bad), "--out", str(tmp_path)]) == 1
+    ties = json.loads((tmp_path / "crosstool.json").read_text())["ties"]
+    rust = ties.pop("fmpy_gauss_seidel=rust")
+    assert not rust["bit_identical"] and rust["max_state_diff"] == 0.0 and 0.0 < rust["max_thrust_diff_N"] < 1e-9
+    assert all(t["bit_identical"] for t in ties.values())
