@@ -7,12 +7,11 @@ import sys
 import pytest
 
 from fmu_common import ROOT, fmu_path
+from readme import section
 
 
 def _snippets():
-    text = (ROOT / "README.md").read_text()
-    section = text.split("## Import the FMU", 1)[1].split("\n## ", 1)[0]
-    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    return re.findall(r"```python\n(.*?)```", section("Import the FMU"), flags=re.S)
 
 
 @pytest.mark.parametrize("index, expected", [(0, "[751]"), (1, "[1668]"), (2, "1672"), (3, "[1672, 1668, 1672]")])

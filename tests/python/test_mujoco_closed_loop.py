@@ -4,12 +4,14 @@ against the FMU plant (uuv_plant.fmu) in closed loop."""
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 
 import fmpy_closed_loop
 from fmu_common import FMU_DIR, fmu_path
+from readme import rounds_to, section, table_row
 from plant_mujoco.cli import main
 from plant_mujoco.master import DockRunConfig, run_dock, summarize
 
@@ -88,11 +90,15 @@ def matched_and_fmu_plant():
     return mj, ref
 
 
-def test_matched_plant_closes_the_loop_like_the_fmu_plant(matched_and_fmu_plant):
-    mj, ref = matched_and_fmu_plant
+def _rms_position_difference(mj, ref):
     pos_mj = np.stack([mj.column(c)[:-1] for c in ("x", "y", "z")], axis=1)
     assert pos_mj.shape == ref.x[:, :3].shape == (2000, 3)
-    rms = float(np.sqrt(np.mean(np.sum((pos_mj - ref.x[:, :3]) ** 2, axis=1))))
+    return float(np.sqrt(np.mean(np.sum((pos_mj - ref.x[:, :3]) ** 2, axis=1))))
+
+
+def test_matched_plant_closes_the_loop_like_the_fmu_plant(matched_and_fmu_plant):
+    mj, ref = matched_and_fmu_plant
+    rms = _rms_position_difference(mj, ref)
     print(f"matched MuJoCo vs uuv_plant.fmu, both driven by etqmpc.fmu: RMS position difference {100 * rms:.2f} cm")
     # 5 cm (the issue's bound). The bang-bang NMPC amplifies the plants' step-size
     # differences, so the two runs are not equal; a wrong added mass, damping sign or
@@ -166,3 +172,40 @@ def test_fmu_error_names_the_call_and_the_reason():
         ctrl.initialize(np.zeros(8), np.array([8.0, 4.0, 3.0, math.pi / 3, 0.5, 0.0]))
         with pytest.raises(FmuError, match=r"fmi2DoStep returned fmi2Error at t = 0.0000 s: .+"):
             ctrl.step(0.0, 0.015, np.zeros(8), np.array([8.0, 4.0, 3.0, math.pi / 3, 0.5, 0.0]))
+
+
+def _readme_row(first_cell, pattern):
+    cell = table_row(section("MuJoCo plant and the FMU in closed loop"), first_cell)[0]
+    m = re.search(pattern, cell)
+    assert m, f"README's MuJoCo table, {first_cell}: {cell!r} does not read as {pattern!r}"
+    return m.groups()
+
+
+FLUID_ROW = (r"docked, captured at ([0-9.]+) s, final error ([0-9.]+) cm / ([0-9.]+) cm/s, (\d+) solves, "
+             r"max roll ([0-9.]+) deg, pitch ([0-9.]+) deg")
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_readme_shows_these_fluid_runs(case, fluid_case1, fluid_case2):
+    # The runs are deterministic, so README's figures must be these, rounded as printed.
+    s = fluid_case1 if case == 1 else json.loads((fluid_case2 / "summary.json").read_text())
+    capture, pos, vel, solves, roll, pitch = _readme_row(
+        f"`fluid` + `etqmpc.fmu`, Case {'I' * case}", FLUID_ROW)
+    assert s["docked"] and int(solves) == s["solves"]
+    for printed, value in ((capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"]),
+                           (vel, 100 * s["final_velocity_error"]), (roll, s["max_roll_deg"]),
+                           (pitch, s["max_pitch_deg"])):
+        assert rounds_to(printed, value), (case, printed, value)
+
+
+def test_readme_shows_this_matched_run(matched_and_fmu_plant):
+    mj, ref = matched_and_fmu_plant
+    s = summarize(mj)
+    rms, capture, pos, solves = _readme_row(
+        "`matched` + `etqmpc.fmu` vs `uuv_plant.fmu` + `etqmpc.fmu`, Case I",
+        r"RMS position difference ([0-9.]+) cm; docked, capture ([0-9.]+) s, final error ([0-9.]+) cm, "
+        r"(\d+) solves")
+    assert s["docked"] and int(solves) == s["solves"]
+    for printed, value in ((rms, 100 * _rms_position_difference(mj, ref)), (capture, s["capture_time_s"]),
+                           (pos, 100 * s["final_position_error"])):
+        assert rounds_to(printed, value), (printed, value)

@@ -4,20 +4,19 @@ deterministic) and each printed figure must be the measured one rounded as print
 solver change that moves the runs without the README's figures fails here."""
 
 import json
-import math
 import re
 import subprocess
 
 import pytest
 
-from fmu_common import ETQMPC_CLI, ROOT
+from fmu_common import ETQMPC_CLI
+from readme import number, rounds_to, section
 
 SIGMAS = "0.001,0.002,0.006,0.01,0.02"
 
 
 def _section():
-    text = (ROOT / "README.md").read_text()
-    return text.split("## Results (`make demo`, this machine)", 1)[1].split("\n## ", 1)[0]
+    return section("Results (`make demo`, this machine)")
 
 
 @pytest.fixture(scope="module")
@@ -36,28 +35,10 @@ def measured(tmp_path_factory):
     return runs, json.loads((d / "sweep.json").read_text())
 
 
-def rounds_to(printed, value):
-    """Whether `value` rounds to the decimal `printed` at the digits printed: within half a
-    unit of its last digit ("7.3" holds 7.25..7.35, "1.16e-5" 1.155e-5..1.165e-5). A bare
-    "0" stands for a value below 0.01 of the unit."""
-    if printed == "0":
-        return abs(value) < 0.01
-    mantissa, _, exp = printed.lower().partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    half_ulp = 0.5 * 10.0 ** (-decimals + (int(exp) if exp else 0))
-    return abs(value - float(printed)) <= half_ulp * (1 + 1e-9)
-
-
-def _number(cell):
-    m = re.match(r"-?[0-9.]+(?:e-?[0-9]+)?", cell.strip())
-    assert m, f"no number in README cell {cell!r}"
-    return m.group(0)
-
-
-def _tables(section):
+def _tables(text):
     """{case: {controller: [cells]}} of the "| Case I | solves | ..." tables."""
     tables = {}
-    for block in re.findall(r"\| Case (I+) \| solves \|[^\n]*\n\|[-|]+\n((?:\|[^\n]*\n)+)", section):
+    for block in re.findall(r"\| Case (I+) \| solves \|[^\n]*\n\|[-|]+\n((?:\|[^\n]*\n)+)", text):
         case = len(block[0])
         rows = [[c.strip() for c in line.strip().strip("|").split("|")] for line in block[1].splitlines()]
         tables[case] = {r[0]: r[1:] for r in rows}
@@ -75,16 +56,16 @@ def test_case_tables_are_this_builds_runs(measured):
             if solves == "-":
                 assert m["solves"] == 0, where
             else:
-                assert int(_number(solves)) == m["solves"], (where, solves, m["solves"])
+                assert int(number(solves)) == m["solves"], (where, solves, m["solves"])
                 paper = re.search(r"paper (\d+)", solves)
                 if paper:
                     assert int(paper.group(1)) == runs[case]["paper"][name]["solves"], where
-            assert rounds_to(_number(mse), m["mse_position_mean"]), (where, mse, m["mse_position_mean"])
+            assert rounds_to(number(mse), m["mse_position_mean"]), (where, mse, m["mse_position_mean"])
             assert pos_err.split()[1] == "mm", where
-            assert rounds_to(_number(pos_err), 1e3 * m["final_position_error"]), \
+            assert rounds_to(number(pos_err), 1e3 * m["final_position_error"]), \
                 (where, pos_err, m["final_position_error"])
             assert vel_err == "0" or vel_err.endswith("cm/s"), where
-            assert rounds_to(_number(vel_err), 1e2 * m["final_velocity_error"]), \
+            assert rounds_to(number(vel_err), 1e2 * m["final_velocity_error"]), \
                 (where, vel_err, m["final_velocity_error"])
             assert failures == "-" or int(failures) == m["solver_failures"], where
 
@@ -120,4 +101,3 @@ def test_trigger_level_line_is_this_builds_sweep(measured):
 ])
 def test_rounds_to(printed, value, ok):
     assert rounds_to(printed, value) is ok
-    assert not math.isnan(value)
