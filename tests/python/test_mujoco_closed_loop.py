@@ -1,6 +1,6 @@
 """Closed loop: the controller FMU (etqmpc.fmu) docks the UUV in the MuJoCo plant
 (plant_mujoco.master, `plant_mujoco dock`), and cross-tool checks of the `matched` plant
-against the FMU plant (uuv_plant.fmu) in closed loop."""
+against the FMU plant (uuv_plant.fmu) in closed loop; README's MuJoCo table shows these runs."""
 
 import json
 import math
@@ -11,9 +11,9 @@ import pytest
 
 import fmpy_closed_loop
 from fmu_common import FMU_DIR, fmu_path
-from readme import rounds_to, section, table_row
 from plant_mujoco.cli import main
 from plant_mujoco.master import DockRunConfig, run_dock, summarize
+from readme import rounds_to, section, table_row
 
 
 @pytest.fixture(scope="module")

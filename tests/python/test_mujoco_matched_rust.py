@@ -10,6 +10,7 @@ same model, and it shrinks with the MuJoCo timestep."""
 
 import csv
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -17,6 +18,7 @@ import pytest
 
 from fmu_common import ETQMPC_CLI
 from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
+from readme import rounds_to, section, table_row
 
 STATE = ("x", "y", "z", "psi", "u", "v", "w", "r")
 DT = 0.01
@@ -76,3 +78,16 @@ def test_difference_shrinks_with_the_mujoco_timestep(coarse, rust_case1):
     # First-order semi-implicit Euler: 5x smaller steps, ~5x smaller differences
     # (required 4x; observed 4.8x and 4.6x). A modelling difference would not shrink.
     assert fine[0] < coarse[0] / 4 and fine[1] < coarse[1] / 4
+
+
+def test_readme_shows_these_differences(coarse, rust_case1):
+    # Deterministic runs: README's figures must be these, rounded as printed.
+    fine = differences(0.002, *rust_case1)
+    cell = table_row(section("MuJoCo plant and the FMU in closed loop"),
+                     "`matched` vs Rust RK4, open loop on the Case I ETQMPC thrust, re-synchronised every 1 s")[0]
+    m = re.fullmatch(r"([0-9.]+) cm / ([0-9.]+) deg at timestep 0.01 s, ([0-9.]+) cm / ([0-9.]+) deg at "
+                     r"0.002 s \(([0-9.]+)x, ([0-9.]+)x\)", cell)
+    assert m, cell
+    measured = (100 * coarse[0], coarse[1], 100 * fine[0], fine[1], coarse[0] / fine[0], coarse[1] / fine[1])
+    for printed, value in zip(m.groups(), measured):
+        assert rounds_to(printed, value), (printed, value)
