@@ -1,6 +1,7 @@
 """README's "Results" section is this build's: its Case I and II tables, the computing
-improvement and the trigger-level line are re-measured with the release CLI (the runs are
-deterministic) and each printed figure must be the measured one rounded as printed. A
+improvement, the trigger-level line and the design study's sentence are re-measured with the
+release CLI (the runs are deterministic) and each printed figure must be the measured one
+rounded as printed. A
 solver change that moves the runs without the README's figures fails here."""
 
 import json
@@ -93,6 +94,36 @@ def test_trigger_level_line_is_this_builds_sweep(measured):
         r = rows[sigma]
         assert int(solves) == r["solves"], (sigma, solves, r["solves"])
         assert rounds_to(mse.strip(), r["mse_position_mean"]), (sigma, mse, r["mse_position_mean"])
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("study1")
+    subprocess.run([str(ETQMPC_CLI), "study", "--case", "1", "--out", str(d)], check=True, capture_output=True)
+    rows = json.loads((d / "study.json").read_text())["rows"]
+    return {(r["variant"], r["controller"]): r["metrics"] for r in rows}
+
+
+def test_design_study_sentence_is_this_builds_study(study):
+    text = " ".join(_section().split())
+    m = re.search(r"\(`dock_relative`\) docks to ([0-9.]+) mm with (\d+) solves, quantizing the tracking "
+                  r"error to ([0-9.]+) mm with (\d+) solves, against ([0-9.]+) mm / (\d+) in the paper's "
+                  r"absolute frame\. .*? total variation by (\d+) % \(([0-9.e]+) to ([0-9.e]+) N\); position "
+                  r"MSE ([0-9.e-]+) \(from ([0-9.e-]+)\), velocity MSE ([0-9.e-]+) \(from ([0-9.e-]+)\)\. "
+                  r"The paper's literal trigger norm W = P fires at (\d+) of 2000 ticks \(W = I: (\d+)\)", text)
+    assert m, "README Results: the design-study sentence does not read as expected"
+    g = m.groups()
+    rel, err, ab = (study[v, "etqmpc"] for v in ("frame=dock_relative", "frame=error", "frame=absolute"))
+    rate, wp = study["rate_weight S=1e-3", "etqmpc"], study["trigger_weight W=P", "etqmpc"]
+    tv0, tv1 = ab["thrust_total_variation"], rate["thrust_total_variation"]
+    figures = [(g[0], 1e3 * rel["final_position_error"]), (g[2], 1e3 * err["final_position_error"]),
+               (g[4], 1e3 * ab["final_position_error"]), (g[6], 100 * (1 - tv1 / tv0)), (g[7], tv0), (g[8], tv1),
+               (g[9], rate["mse_position_mean"]), (g[10], ab["mse_position_mean"]),
+               (g[11], rate["mse_velocity_mean"]), (g[12], ab["mse_velocity_mean"])]
+    for printed, value in figures:
+        assert rounds_to(printed, value), (printed, value)
+    solves = [(g[1], rel), (g[3], err), (g[5], ab), (g[13], wp), (g[14], ab)]
+    assert [int(p) for p, _ in solves] == [r["solves"] for _, r in solves]
 
 
 @pytest.mark.parametrize("printed, value, ok", [
