@@ -67,7 +67,8 @@ TIES = [
 
 def rust_result(path, steps):
     """The first `steps` rows of an `etqmpc dock` CSV (t, x..r, ..., u1..u6) as a Result's
-    x and thrust: Rust writes the shortest decimal that reads back to the same double."""
+    x and thrust (its x_end is the last row's state: `tie` compares the sequences only).
+    Rust writes the shortest decimal that reads back to the same double."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))[:steps]
     x = np.array([[float(r[n]) for n in STATE] for r in rows])
