@@ -149,11 +149,14 @@ pub fn int_in_range(field: &str, value: usize, lo: usize, hi: usize) -> Result<(
     if (lo..=hi).contains(&value) {
         Ok(())
     } else {
-        Err(ConfigError::new(
-            field,
-            format!("must be an integer in [{lo}, {hi}], got {value}"),
-        ))
+        Err(ConfigError::new(field, int_range_message(lo, hi, value)))
     }
+}
+
+/// [`int_in_range`]'s message, for a value that cannot reach it: a signed
+/// integer from outside (an FMU parameter) that would wrap as a `usize`.
+pub fn int_range_message(lo: usize, hi: usize, value: impl std::fmt::Display) -> String {
+    format!("must be an integer in [{lo}, {hi}], got {value}")
 }
 
 #[cfg(test)]

@@ -150,17 +150,18 @@ pub(crate) fn describe(field: &str, message: &str) -> String {
     }
 }
 
-/// A `*MinHorizon` parameter as the settings' `usize`. Negative values would
-/// wrap in the conversion; the range check itself is the settings' (named
-/// through `fmu_name`).
-fn min_horizon(value: i32, name: &str) -> Result<usize, String> {
-    usize::try_from(value).map_err(|_| {
-        format!(
-            "parameter `{name}` must be an integer in [{}, {}], got {value}",
-            controller::nmpc::MIN_HORIZON_ALWAYS,
-            controller::nmpc::MIN_HORIZON_NEVER,
-        )
-    })
+/// An integer FMU parameter as the settings' `usize` field `field`, whose
+/// range the settings check as `[lo, hi]`. A negative value would wrap in the
+/// conversion, so it gets here the message that check gives an over-range one.
+fn to_usize(value: i32, field: &str, lo: usize, hi: usize) -> Result<usize, String> {
+    usize::try_from(value)
+        .map_err(|_| describe(field, &controller::error::int_range_message(lo, hi, value)))
+}
+
+/// A `*MinHorizon` parameter as the settings' `usize` (see [`to_usize`]).
+fn min_horizon(value: i32, field: &str) -> Result<usize, String> {
+    use controller::nmpc::{MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER};
+    to_usize(value, field, MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER)
 }
 
 /// FMU name of a [`ControllerSettings`] field (or an initial input), for messages.
@@ -223,29 +224,18 @@ impl Params {
                 self.quant_frame
             )
         })?;
-        // A negative `N` would wrap in the conversion below; it gets the
-        // settings' own range message, as an over-range `N` does.
-        let horizon = usize::try_from(self.n).map_err(|_| {
-            describe(
-                "nmpc.horizon",
-                &format!(
-                    "must be an integer in [1, {}], got {}",
-                    controller::nmpc::MAX_HORIZON,
-                    self.n
-                ),
-            )
-        })?;
+        let horizon = to_usize(self.n, "nmpc.horizon", 1, controller::nmpc::MAX_HORIZON)?;
         let first_qp_min_horizon = min_horizon(
             self.qp_first_active_set_min_horizon,
-            "nmpc.qpFirstActiveSetMinHorizon",
+            "nmpc.qp_first_active_set_min_horizon",
         )?;
         let law_min_horizon = min_horizon(
             self.law_warm_start_min_horizon,
-            "nmpc.lawWarmStartMinHorizon",
+            "nmpc.law_warm_start_min_horizon",
         )?;
         let adjoint_min_horizon = min_horizon(
             self.adjoint_iterations_min_horizon,
-            "nmpc.adjointIterationsMinHorizon",
+            "nmpc.adjoint_iterations_min_horizon",
         )?;
         let mut s = ControllerSettings::default();
         s.nmpc.dt = self.ts;
@@ -328,6 +318,17 @@ mod tests {
             let want =
                 format!("parameter `N` (nmpc.horizon): must be an integer in [1, 200], got {n}");
             assert_eq!(e, want);
+        }
+        for v in [-1, 202] {
+            let p = Params {
+                law_warm_start_min_horizon: v,
+                ..Params::default()
+            };
+            let want = format!(
+                "parameter `nmpc.lawWarmStartMinHorizon` (nmpc.law_warm_start_min_horizon): \
+                 must be an integer in [1, 201], got {v}"
+            );
+            assert_eq!(p.settings().unwrap_err(), want);
         }
     }
 
