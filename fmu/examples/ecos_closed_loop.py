@@ -18,20 +18,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at, engine_main  # noqa: E402
+from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at, engine_main, fmu_paths  # noqa: E402
 
 STEP = 0.01  # h, s
-
-
-def fmu_paths(fmu_dir):
-    """The two FMUs in `fmu_dir` by instance kind, checked to exist (ecos's own message
-    would not say which file is missing)."""
-    fmu_dir = Path(fmu_dir)
-    paths = {"controller": fmu_dir / "etqmpc.fmu", "plant": fmu_dir / "uuv_plant.fmu"}
-    for p in paths.values():
-        if not p.is_file():
-            raise FileNotFoundError(f"{p}: run `make fmu` first")
-    return paths
 
 
 def wire(ss, paths, controller="controller", plant="plant"):

@@ -149,6 +149,17 @@ def run(fmu_dir, case=1, duration=20.0, h=0.01, jacobi=False, moving_dock=True, 
 DEFAULT_FMU_DIR = Path(__file__).resolve().parents[2] / "target" / "fmu"
 
 
+def fmu_paths(fmu_dir):
+    """The two FMUs in `fmu_dir` by instance (`controller`, `plant`), checked to exist: a
+    missing file crashes libcosim, and ecos's message would not say which file it was."""
+    fmu_dir = Path(fmu_dir)
+    paths = {"controller": fmu_dir / "etqmpc.fmu", "plant": fmu_dir / "uuv_plant.fmu"}
+    for p in paths.values():
+        if not p.is_file():
+            raise FileNotFoundError(f"{p}: run `make fmu` first")
+    return paths
+
+
 def engine_main(doc, tool, run_loop, argv=None):
     """The command line of a hand-wired engine example (libcosim, ecos): `--case`, `--fmu-dir`;
     `run_loop(fmu_dir, case=...)` returns a Result."""

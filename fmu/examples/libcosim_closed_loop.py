@@ -18,7 +18,7 @@ from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy.CosimSlave import CosimLocalSlave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at, engine_main  # noqa: E402
+from fmpy_closed_loop import CURRENT, DIST, HOV, STATE, THRUST, Result, dock_at, engine_main, fmu_paths  # noqa: E402
 
 STEP_NS = 10_000_000  # h = 0.01 s
 
@@ -31,15 +31,11 @@ def run(fmu_dir, case=1, duration=20.0):
     """Runs the two FMUs in libcosim; returns a Result (hov.* held at their t = 0 values:
     with the default absolute quantizer frame the dock inputs only enter the planning at
     initialization; a moving dock for the other frames needs a manipulator)."""
-    fmu_dir = Path(fmu_dir)
-    paths = {name: fmu_dir / f"{name}.fmu" for name in ("etqmpc", "uuv_plant")}
-    for p in paths.values():
-        if not p.is_file():  # libcosim would crash on a missing file
-            raise FileNotFoundError(f"{p}: run `make fmu` first")
+    paths = fmu_paths(fmu_dir)  # libcosim would crash on a missing file
     log_output_level(CosimLogLevel.WARNING)  # its default, DEBUG, logs every FMI call
     execution = CosimExecution.from_step_size(step_size=STEP_NS)
-    ctrl = execution.add_local_slave(CosimLocalSlave(fmu_path=str(paths["etqmpc"]), instance_name="controller"))
-    plant = execution.add_local_slave(CosimLocalSlave(fmu_path=str(paths["uuv_plant"]), instance_name="plant"))
+    ctrl = execution.add_local_slave(CosimLocalSlave(fmu_path=str(paths["controller"]), instance_name="controller"))
+    plant = execution.add_local_slave(CosimLocalSlave(fmu_path=str(paths["plant"]), instance_name="plant"))
     vc, vp = value_references(execution, ctrl), value_references(execution, plant)
     for n in STATE:
         execution.connect_real_variables(plant, vp[n], ctrl, vc[f"uuv.{n}"])

@@ -48,7 +48,8 @@ def test_a_refused_parameter_is_in_ecos_log_at_every_later_step(fmus, capfd):
     refusal = "fmi2ExitInitializationMode: parameter `N` (nmpc.horizon): must be an integer in [1, 200], got 0"
     assert refusal in log, log
     # Each later fmi2DoStep is refused and says why, not only "illegal call sequence".
-    later = f"fmi2DoStep: illegal call sequence: not allowed in state Terminated, which an earlier error put it in: {refusal}"
+    later = ("fmi2DoStep: illegal call sequence: not allowed in state Terminated, which an earlier "
+             f"error put it in: {refusal}")
     assert log.count(later) == steps, log
     # The stopped controller never solved, and its outputs stay at their start values.
     assert solves == 0 and thrust == [0.0] * 6
@@ -60,7 +61,7 @@ def test_two_loops_in_one_simulation_each_run_as_alone(fmus):
     # would have grown to a visible difference) equals its run alone, bit for bit.
     from ecospy import EcosSimulation, EcosSimulationStructure
 
-    paths = ecos_closed_loop.fmu_paths(FMU_DIR)
+    paths = fmpy_closed_loop.fmu_paths(FMU_DIR)
     names = {case: (f"controller{case}", f"plant{case}") for case in (1, 2)}
     with EcosSimulationStructure() as ss:
         for ctrl, plant in names.values():

@@ -50,25 +50,18 @@ def test_package_is_valid_ssp_wired_from_outputs_to_inputs(ssp, tmp_path):
                      | {("controller", n, "plant", n) for n in fmpy_closed_loop.THRUST})
 
 
+# Each tool's SSP runner, and the same tool's hand-wired Jacobi loop it must equal.
+HAND_WIRED = {
+    "fmpy": lambda case: fmpy_closed_loop.run(FMU_DIR, case=case, jacobi=True, moving_dock=False,
+                                              ns_clock=False),
+    "libcosim": lambda case: libcosim_closed_loop.run(FMU_DIR, case=case),
+    "ecos": lambda case: ecos_closed_loop.run(FMU_DIR, case=case),
+}
+
+
+@pytest.mark.parametrize("tool", sorted(HAND_WIRED))
 @pytest.mark.parametrize("case", [1, 2])
-def test_fmpy_runs_the_package_as_its_jacobi_loop(ssp, case):
-    packaged = ssp_closed_loop.run_fmpy(ssp, case=case)
-    wired = fmpy_closed_loop.run(FMU_DIR, case=case, jacobi=True, moving_dock=False, ns_clock=False)
-    assert_same_run(packaged, wired)
+def test_each_tool_runs_the_package_as_its_hand_wired_loop(ssp, tool, case):
+    packaged = ssp_closed_loop.RUNNERS[tool](ssp, case=case)
+    assert_same_run(packaged, HAND_WIRED[tool](case))
     assert packaged.docking_error() < 0.03  # the docking tolerance of test_fmu_libcosim.py
-
-
-@pytest.mark.parametrize("case", [1, 2])
-def test_libcosim_runs_the_package_as_its_hand_wired_loop(ssp, case):
-    packaged = ssp_closed_loop.run_libcosim(ssp, case=case)
-    wired = libcosim_closed_loop.run(FMU_DIR, case=case)
-    assert_same_run(packaged, wired)
-    assert packaged.docking_error() < 0.03
-
-
-@pytest.mark.parametrize("case", [1, 2])
-def test_ecos_runs_the_package_as_its_hand_wired_loop(ssp, case):
-    packaged = ssp_closed_loop.run_ecos(ssp, case=case)
-    wired = ecos_closed_loop.run(FMU_DIR, case=case)
-    assert_same_run(packaged, wired)
-    assert packaged.docking_error() < 0.03
