@@ -90,6 +90,18 @@ def matched_and_fmu_plant():
     return mj, ref
 
 
+@pytest.fixture(scope="module")
+def matched_case2():
+    return summarize(run_dock(DockRunConfig(fmu=fmu_path("etqmpc"), case=2, fidelity="matched")))
+
+
+def test_matched_plant_docks_in_case_two(matched_case2):
+    # The same bounds as the fluid runs (the matched plant has no roll or pitch). The
+    # plant's current is checked against Rust's in open loop (test_mujoco_matched_rust.py);
+    # here the controller docks against it.
+    _check_docking(matched_case2)
+
+
 def _rms_position_difference(mj, ref):
     pos_mj = np.stack([mj.column(c)[:-1] for c in ("x", "y", "z")], axis=1)
     assert pos_mj.shape == ref.x[:, :3].shape == (2000, 3)
@@ -208,4 +220,13 @@ def test_readme_shows_this_matched_run(matched_and_fmu_plant):
     assert s["docked"] and int(solves) == s["solves"]
     for printed, value in ((rms, 100 * _rms_position_difference(mj, ref)), (capture, s["capture_time_s"]),
                            (pos, 100 * s["final_position_error"])):
+        assert rounds_to(printed, value), (printed, value)
+
+
+def test_readme_shows_the_matched_case_two_run(matched_case2):
+    s = matched_case2
+    capture, pos, solves = _readme_row("`matched` + `etqmpc.fmu`, Case II",
+                                       r"docked, capture ([0-9.]+) s, final error ([0-9.]+) cm, (\d+) solves")
+    assert s["docked"] and int(solves) == s["solves"]
+    for printed, value in ((capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"])):
         assert rounds_to(printed, value), (printed, value)

@@ -1,5 +1,6 @@
-"""`matched` MuJoCo plant against the Rust nominal model (SPEC §2, RK4 at 0.01 s in
-`etqmpc dock`), open loop with the thrust the Case I ETQMPC run recorded.
+"""`matched` MuJoCo plant against the Rust plant (SPEC §2, RK4 at 0.01 s in `etqmpc dock`),
+open loop with the thrust the ETQMPC run recorded: Case I, and Case II with its current
+(SPEC §9), which checks the MuJoCo plant's disturbance path against Rust's.
 
 The replay is re-synchronised to the Rust state every SEGMENT ticks (1 s). Free running,
 it cannot match over 20 s with any integrator: at 2 m/s the open-loop yaw dynamics are
@@ -18,6 +19,7 @@ import pytest
 
 from fmu_common import ETQMPC_CLI
 from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
+from plant_mujoco.master import CASE_DISTURBANCE
 from readme import rounds_to, section, table_row
 
 STATE = ("x", "y", "z", "psi", "u", "v", "w", "r")
@@ -27,25 +29,29 @@ SEGMENT = 100  # ticks between re-synchronisations (1 s)
 FAR = HovMotion(pose0=(1e3, 1e3, 1e3, 0.0), body_velocity=(0.0, 0.0))
 
 
-@pytest.fixture(scope="module")
-def rust_case1(tmp_path_factory):
+@pytest.fixture(scope="module", params=[1, 2], ids=["case1", "case2"])
+def rust_run(request, tmp_path_factory):
+    """The Rust ETQMPC run of a case: (case, states, thrusts), row k the state at tick k
+    and the thrust applied over it."""
+    case = request.param
     assert ETQMPC_CLI.is_file(), f"{ETQMPC_CLI} is missing: run `make build` (make test does)"
-    out = tmp_path_factory.mktemp("rust_case1_thrust")
-    subprocess.run([str(ETQMPC_CLI), "dock", "--case", "1", "--controller", "etqmpc", "--out", str(out)],
+    out = tmp_path_factory.mktemp(f"rust_case{case}_thrust")
+    subprocess.run([str(ETQMPC_CLI), "dock", "--case", str(case), "--controller", "etqmpc", "--out", str(out)],
                    check=True, capture_output=True)
     with open(out / "etqmpc.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     x = np.array([[float(r[n]) for n in STATE] for r in rows])
     thrust = np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows])
     assert x.shape == (2000, 8) and np.abs(thrust).max() > 400  # the saturated, bang-bang sequence
-    return x, thrust
+    return case, x, thrust
 
 
-def differences(timestep, x_ref, thrust):
+def differences(timestep, case, x_ref, thrust):
     """Max position (m) and heading (deg) difference over the 20 s, state k against row k,
-    the plant put at the Rust state at the start of every SEGMENT."""
+    the plant put at the Rust state at the start of every SEGMENT, with the case's current."""
     plant = Plant(PlantConfig(scene=SceneConfig(fidelity="matched", timestep=timestep)))
     xs = [plant.reset(x_ref[0], FAR).x]
+    plant.set_disturbance(CASE_DISTURBANCE[case], 0.0)
     for k, u in enumerate(thrust[:-1]):
         if k % SEGMENT == 0:
             plant.set_state(x_ref[k], k * DT)
@@ -57,34 +63,53 @@ def differences(timestep, x_ref, thrust):
 
 
 @pytest.fixture(scope="module")
-def coarse(rust_case1):
-    return differences(0.01, *rust_case1)
+def coarse(rust_run):
+    return differences(0.01, *rust_run)
 
 
-def test_matched_follows_the_rust_model_at_dt_0_01(coarse):
+@pytest.fixture(scope="module")
+def fine(rust_run):
+    return differences(0.002, *rust_run)
+
+
+# Max position (m) and heading (deg) difference at timestep 0.01 s. Case I: the issue's
+# bounds (observed 0.44 cm, 0.81 deg on the current thrust; 0.24 cm, 0.55 deg on the thrust
+# before the QP crossover moved the run); a 10 % error in one added mass or damping
+# coefficient moves 1 s of this saturated sequence by centimetres and degrees. Case II:
+# tight enough for the current (observed 0.27 cm, 0.50 deg; measured with the plant's
+# current changed: 10 % more along X gives 1.7 cm, 4.2 deg, one axis's sign flipped or
+# no current at all 20-32 cm, 28-54 deg).
+BOUNDS = {1: (0.15, 3.0), 2: (0.01, 2.0)}
+
+
+def test_matched_follows_the_rust_model_at_dt_0_01(coarse, rust_run):
+    case = rust_run[0]
     pos, psi = coarse
-    print(f"matched (timestep 0.01 s) vs Rust RK4: max position difference {100 * pos:.2f} cm, heading {psi:.3f} deg")
-    # The issue's bounds (observed 0.44 cm, 0.81 deg on the current Case I thrust; 0.24 cm,
-    # 0.55 deg on the thrust before the QP crossover moved the run). A 10 % error in one
-    # added mass or damping coefficient moves 1 s of this saturated sequence by centimetres
-    # and degrees.
-    assert pos < 0.15 and psi < 3.0
+    print(f"Case {case}, matched (timestep 0.01 s) vs Rust RK4: max position difference {100 * pos:.2f} cm, "
+          f"heading {psi:.3f} deg")
+    pos_bound, psi_bound = BOUNDS[case]
+    assert pos < pos_bound and psi < psi_bound
 
 
-def test_difference_shrinks_with_the_mujoco_timestep(coarse, rust_case1):
-    fine = differences(0.002, *rust_case1)
-    print(f"matched (timestep 0.002 s) vs Rust RK4: max position difference {100 * fine[0]:.2f} cm, "
-          f"heading {fine[1]:.3f} deg (ratios {coarse[0] / fine[0]:.1f}, {coarse[1] / fine[1]:.1f})")
+def test_difference_shrinks_with_the_mujoco_timestep(coarse, fine, rust_run):
+    print(f"Case {rust_run[0]}, matched (timestep 0.002 s) vs Rust RK4: max position difference "
+          f"{100 * fine[0]:.2f} cm, heading {fine[1]:.3f} deg (ratios {coarse[0] / fine[0]:.1f}, "
+          f"{coarse[1] / fine[1]:.1f})")
     # First-order semi-implicit Euler: 5x smaller steps, ~5x smaller differences
-    # (required 4x; observed 4.8x and 4.6x). A modelling difference would not shrink.
+    # (required 4x; observed 5.4x and 5.4x in Case I, 4.8x and 4.1x in Case II). A
+    # modelling difference would not shrink.
     assert fine[0] < coarse[0] / 4 and fine[1] < coarse[1] / 4
 
 
-def test_readme_shows_these_differences(coarse, rust_case1):
+README_ROW = {
+    1: "`matched` vs Rust RK4, open loop on the Case I ETQMPC thrust, re-synchronised every 1 s",
+    2: "`matched` vs Rust RK4, open loop on the Case II ETQMPC thrust and current, re-synchronised every 1 s",
+}
+
+
+def test_readme_shows_these_differences(coarse, fine, rust_run):
     # Deterministic runs: README's figures must be these, rounded as printed.
-    fine = differences(0.002, *rust_case1)
-    cell = table_row(section("MuJoCo plant and the FMU in closed loop"),
-                     "`matched` vs Rust RK4, open loop on the Case I ETQMPC thrust, re-synchronised every 1 s")[0]
+    cell = table_row(section("MuJoCo plant and the FMU in closed loop"), README_ROW[rust_run[0]])[0]
     m = re.fullmatch(r"([0-9.]+) cm / ([0-9.]+) deg at timestep 0.01 s, ([0-9.]+) cm / ([0-9.]+) deg at "
                      r"0.002 s \(([0-9.]+)x, ([0-9.]+)x\)", cell)
     assert m, cell
