@@ -1,6 +1,6 @@
 """`matched` MuJoCo plant against the Rust plant (SPEC §2, RK4 at 0.01 s in `etqmpc dock`),
 open loop with the thrust the ETQMPC run recorded: Case I, and Case II with its current
-(SPEC §9), which checks the MuJoCo plant's disturbance path against Rust's.
+force (SPEC §9), which checks the MuJoCo plant's disturbance path against Rust's.
 
 The replay is re-synchronised to the Rust state every SEGMENT ticks (1 s). Free running,
 it cannot match over 20 s with any integrator: at 2 m/s the open-loop yaw dynamics are
@@ -48,7 +48,7 @@ def rust_run(request, tmp_path_factory):
 
 def differences(timestep, case, x_ref, thrust):
     """Max position (m) and heading (deg) difference over the 20 s, state k against row k,
-    the plant put at the Rust state at the start of every SEGMENT, with the case's current."""
+    the plant put at the Rust state at the start of every SEGMENT, with the case's current force."""
     plant = Plant(PlantConfig(scene=SceneConfig(fidelity="matched", timestep=timestep)))
     xs = [plant.reset(x_ref[0], FAR).x]
     plant.set_disturbance(CASE_DISTURBANCE[case], 0.0)
@@ -76,9 +76,9 @@ def fine(rust_run):
 # bounds (observed 0.44 cm, 0.81 deg on the current thrust; 0.24 cm, 0.55 deg on the thrust
 # before the QP crossover moved the run); a 10 % error in one added mass or damping
 # coefficient moves 1 s of this saturated sequence by centimetres and degrees. Case II:
-# tight enough for the current (observed 0.27 cm, 0.50 deg; measured with the plant's
-# current changed: 10 % more along X gives 1.7 cm, 4.2 deg, one axis's sign flipped or
-# no current at all 20-32 cm, 28-54 deg).
+# tight enough for the current force (observed 0.27 cm, 0.50 deg; measured with the
+# plant's force changed: 10 % more along X gives 1.7 cm, 4.2 deg, one axis's sign flipped
+# or no force at all 20-32 cm, 28-54 deg).
 BOUNDS = {1: (0.15, 3.0), 2: (0.01, 2.0)}
 
 
@@ -103,7 +103,7 @@ def test_difference_shrinks_with_the_mujoco_timestep(coarse, fine, rust_run):
 
 README_ROW = {
     1: "`matched` vs Rust RK4, open loop on the Case I ETQMPC thrust, re-synchronised every 1 s",
-    2: "`matched` vs Rust RK4, open loop on the Case II ETQMPC thrust and current, re-synchronised every 1 s",
+    2: "`matched` vs Rust RK4, open loop on the Case II ETQMPC thrust and current force, re-synchronised every 1 s",
 }
 
 

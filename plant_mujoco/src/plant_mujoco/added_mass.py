@@ -28,6 +28,11 @@ Split used by the plant
   case, exactly SPEC §2's ``M nudot + C(nu) nu`` with M11 = 283.6, M22 = 593.2 (the
   Munk moment (M22 - M11) u v and the term M11 u r come out of it).
 
+  In a sea current the plant passes nu and nudot relative to the water (nu - R'c and
+  its body-frame derivative), as added mass is the water's inertia: Fossen's
+  relative-velocity model for a constant, irrotational current. The isotropic part in
+  MuJoCo needs nothing: its world-frame acceleration is the same relative to the water.
+
 Why it is stable
 ----------------
 nudot is what MuJoCo is computing, so the wrench is found by fixed-point iteration:

@@ -8,10 +8,12 @@ Per MuJoCo step (``PlantConfig.scene.timestep``; ``step(thrust, dt)`` runs
 dt / timestep of them with the thrust held):
 
 1. applied forces are computed from the state (``xfrc_applied`` on the hull):
-   matched: SPEC §2 body-frame damping on the velocity relative to the current
-   and the Coriolis terms MuJoCo's inertia does not produce; both fidelities: the
-   added-mass remainder (added_mass.py, fixed-point iteration warm started from
-   the previous step) and the optional NED disturbance (SPEC §9 Case II);
+   matched: SPEC §2 body-frame damping and the Coriolis terms MuJoCo's inertia does
+   not produce; both fidelities: the added-mass remainder (added_mass.py, fixed-point
+   iteration warm started from the previous step) and the optional NED disturbance
+   (SPEC §9 Case II). The water's forces (these, and MuJoCo's fluid model through
+   ``option/wind``) see the velocity relative to the sea current, so a vehicle moves
+   through a current as through still water (test_mujoco_current.py);
 2. dm_control's ``Physics.step`` advances, then the HOV mocap body is put at its
    pose for the new time and the data brought up to date (so contacts, sensors
    and the dock status always describe one instant). dm_control raises
@@ -334,8 +336,8 @@ class Plant:
         except PhysicsError as e:
             raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
 
-    def _base_wrench_body(self, nu: np.ndarray, omega: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Matched fidelity: SPEC §2 damping (on the velocity relative to the current).
+    def _base_wrench_body(self, nu_r: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Matched fidelity: SPEC §2 damping on `nu_r`, the velocity relative to the water.
         Fluid fidelity: the roll/pitch damping remainder (``_setup_roll_pitch_damping``)."""
         if self.fidelity != "matched":
             if self._rp_damping is None:
@@ -345,7 +347,6 @@ class Plant:
             t = -(lin + quad * np.abs(pq)) * pq  # same form in FLU and FRD
             return np.zeros(3), np.array([t[0], t[1], 0.0])
         spec = self.spec
-        nu_r = nu - rot.T @ self._current_mj
         lin = np.array(spec.lin_damping)
         quad = np.array(spec.quad_damping)
         vel = np.array([nu_r[0], nu_r[1], nu_r[2], omega[2]])
@@ -368,6 +369,10 @@ class Plant:
         rot = named.xmat[HULL_BODY].reshape(3, 3).copy()
         nu = np.array(named.sensordata["uuv/vel"])  # FLU
         omega = np.array(named.sensordata["uuv/gyro"])  # FLU
+        # The forces of the water see the velocity relative to it (Fossen's model for a
+        # constant, irrotational current c): nu_r = nu - R'c. `_accel` holds its body-frame
+        # derivative, R'a - omega x nu_r (R'c turns with the vehicle).
+        nu_r = nu - rot.T @ self._current_mj
         if self.fidelity == "fluid" and self._added is None and self._rp_damping is None:
             self._apply(np.zeros(3), np.zeros(3), rot)
         else:
@@ -375,28 +380,30 @@ class Plant:
             iterations = self.config.added_mass_iterations
             for k in range(iterations + 1):
                 # Velocity-dependent forces at the step's estimated midpoint velocity.
-                nu_m = nu + half_h * self._accel[:3]
+                nu_m = nu_r + half_h * self._accel[:3]
                 omega_m = omega + half_h * self._accel[3:]
-                f, t = self._base_wrench_body(nu_m, omega_m, rot)
+                f, t = self._base_wrench_body(nu_m, omega_m)
                 if self._added is not None:
                     fa, ta = self._added.wrench(nu_m, omega_m, self._accel[:3])
                     f, t = f + fa, t + ta
                 self._apply(f, t, rot)
                 if k < iterations:
                     self._forward()
-                    self._accel = self._body_accel(rot, nu, omega)
+                    self._accel = self._body_accel(rot, nu_r, omega)
         try:
             self.physics.step()
         except PhysicsError as e:
             raise PlantError(f"MuJoCo reported an invalid state at t = {self.time:.4f} s: {e}") from e
         # Warm start of the next step: this step's acceleration (mj_step2 computed it).
-        self._accel = self._body_accel(rot, nu, omega)
+        self._accel = self._body_accel(rot, nu_r, omega)
         self._place_hov(self.time)
         self._forward()
         self._check_state()
 
     def _body_accel(self, rot: np.ndarray, nu: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """[nudot, omegadot] in the body frame (FLU) from MuJoCo's qacc."""
+        """[nudot, omegadot] in the body frame (FLU) from MuJoCo's qacc, for the body-frame
+        velocity `nu` (the plant passes the one relative to the water, whose derivative
+        this then is: the current is constant in the world frame)."""
         qacc = self.physics.named.data.qacc
         if self.fidelity == "fluid":
             q = np.array(qacc[self._joints[0]])  # world linear, body angular
