@@ -2,11 +2,15 @@
   HOV (manned submersible) with its docking cradle, for the ETQMPC plant (SPEC §4, §9).
 
   Body "hov", whose frame IS the dock origin O (MuJoCo frame FLU: x forward, y port,
-  z up; the plant converts to NED/FRD in plant_mujoco/frames.py). MuJoCo wants mocap
-  bodies as children of the world, and dm_control's attach puts this model inside an
-  attachment frame, so the scene makes that frame ("hov/") the mocap body; "hov" is
-  welded to it at the frame's origin. The plant moves it kinematically each step: constant depth, heading and body speed
-  (plant_mujoco/hov.py; SPEC §9: O starts at NED [8, 4, 3], heading pi/3, 0.5 m/s).
+  z up; the plant converts to NED/FRD in plant_mujoco/frames.py). dm_control's attach
+  puts this model inside an attachment frame ("hov/"); the scene gives that frame slides
+  along world x, y, z, and "hov" is welded to it at the frame's origin. The plant moves
+  it kinematically, prescribing the slides' position and velocity at every step (not as
+  a mocap body: MuJoCo's contacts with one miss its velocity, so friction on the moving
+  cradle would act against the UUV's motion over the ground): constant depth, heading
+  (set on "hov") and body speed (plant_mujoco/hov.py; SPEC §9: O starts at NED [8, 4, 3],
+  heading pi/3, 0.5 m/s). Its bodies' weight is compensated (gravcomp), and its mass
+  (36 t, the hull's default density) makes what a contact does to it negligible.
 
   Where O is: the controller docks the UUV's centre of gravity G onto O with the
   HOV's heading (SPEC §4), so O is where G sits when the UUV lies in the cradle:
@@ -24,8 +28,10 @@
     throat radius 0.035 m at x = 0.955 m; a stop plate closes the throat, its face at
     x = 0.955 m, 5 mm ahead of the probe tip when G is at O. The petals are smooth
     (friction 0.1; MuJoCo uses the larger friction of two geoms unless one has a higher
-    priority, hence priority 1): with the default 1, in Case I the probe, arriving with
-    0.86 m/s of sway, stuck on a petal for 6 s under full thrust before it seated.
+    priority, hence priority 1), as a funnel's are. (They were made smooth when the HOV
+    was a mocap body, with which the default friction 1 held the probe on a petal for
+    6 s in Case I; with the dock's velocity known to the contacts, friction 1 captures
+    at 14.85 s.)
   Site "throat" (x = 0.95 m) is where the probe tip sits when docked; the docking
   detector compares the probe with it. Site "O" marks the dock origin.
 

@@ -18,8 +18,9 @@ def test_hov_motion_kinematics():
 
 
 def test_dock_origin_in_mujoco_moves_with_the_hov():
-    # Read O back from MuJoCo (site position and orientation) after 4 s of stepping:
-    # 1e-9 m: the mocap pose is set exactly; a frame mix-up shows up as metres.
+    # Read O back from MuJoCo (site position, orientation and velocity) after 4 s of
+    # stepping: 1e-9: the pose and velocity are prescribed exactly; a frame mix-up shows up
+    # as metres. The velocity is what the cradle's contacts see (test_mujoco_current.py).
     plant = Plant(PlantConfig(scene=PlantConfig().scene))
     plant.reset()
     for _ in range(400):
@@ -34,6 +35,12 @@ def test_dock_origin_in_mujoco_moves_with_the_hov():
     roll, pitch, psi = frames.ned_euler_from_mj_quat(q)
     assert psi == pytest.approx(math.pi / 3, abs=1e-9)
     assert o_ned[2] == pytest.approx(3.0, abs=1e-12)  # constant depth
+    vel = np.zeros(6)  # [angular, linear] in the world frame
+    model = plant.physics.model
+    mujoco.mj_objectVelocity(model.ptr, plant.physics.data.ptr, mujoco.mjtObj.mjOBJ_SITE,
+                             model.name2id("hov/O", "site"), vel, 0)
+    assert frames.flip(vel[3:]) == pytest.approx(HovMotion().velocity_ned(), abs=1e-9)
+    assert vel[:3] == pytest.approx(np.zeros(3), abs=1e-12)
 
 
 def test_bad_hov_parameters_are_rejected():

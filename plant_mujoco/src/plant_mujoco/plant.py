@@ -14,8 +14,9 @@ dt / timestep of them with the thrust held):
    (SPEC §9 Case II). The water's forces (these, and MuJoCo's fluid model through
    ``option/wind``) see the velocity relative to the sea current, so a vehicle moves
    through a current as through still water (test_mujoco_current.py);
-2. dm_control's ``Physics.step`` advances, then the HOV mocap body is put at its
-   pose for the new time and the data brought up to date (so contacts, sensors
+2. dm_control's ``Physics.step`` advances, then the HOV is put at its pose and
+   velocity for the new time (prescribed on its slides, so that its contacts know
+   its velocity) and the data brought up to date (so contacts, sensors
    and the dock status always describe one instant). dm_control raises
    ``PhysicsError`` on any MuJoCo warning (check_invalid_state); the plant re-raises
    it as ``PlantError`` with the time, as it does for non-finite or diverging states.
@@ -44,12 +45,12 @@ from . import frames
 from .added_mass import AddedMassRemainder
 from .dock_detector import DockCriteria, DockStatus, detect
 from .hov import HovMotion
-from .scene import SceneConfig, build_scene, translational_armature, uuv_joints
+from .scene import HOV_JOINTS, SceneConfig, build_scene, translational_armature, uuv_joints
 from .spec_model import SpecParams, ThrusterLayout
 
 THRUSTERS = tuple(f"uuv/T{i}" for i in range(1, 7))
 HULL_BODY = "uuv/hull"
-HOV_MOCAP = "hov/"
+HOV_BODY = "hov/hov"
 CRADLE_GEOM_PREFIXES = ("hov/rail_", "hov/stop_plate", "hov/petal", "hov/funnel_post")
 
 
@@ -325,10 +326,13 @@ class Plant:
             named.qvel[self._joints] = [*v_world, omega_flu[2]]
 
     def _place_hov(self, t: float) -> None:
-        x, y, z, psi = self._hov.pose(t)
-        named = self.physics.named.data
-        named.mocap_pos[HOV_MOCAP] = frames.flip([x, y, z])
-        named.mocap_quat[HOV_MOCAP] = frames.mj_quat_from_ned_euler(0.0, 0.0, psi)
+        """The HOV at its pose and velocity for time `t` (its heading is constant: set
+        on its body, relative to the slides' frame, which does not turn)."""
+        pose = self._hov.pose(t)
+        named = self.physics.named
+        named.model.body_quat[HOV_BODY] = frames.mj_quat_from_ned_euler(0.0, 0.0, pose[3])
+        named.data.qpos[list(HOV_JOINTS)] = frames.flip(pose[:3])
+        named.data.qvel[list(HOV_JOINTS)] = frames.flip(self._hov.velocity_ned())
 
     def _forward(self) -> None:
         try:

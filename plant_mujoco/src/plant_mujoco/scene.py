@@ -9,8 +9,10 @@ named here:
   ``free`` (fluid) or ``x``, ``y``, ``z``, ``yaw`` (matched)
 * UUV: body ``uuv/hull``, sites ``uuv/G``, ``uuv/probe``, actuators ``uuv/T1..T6``,
   sensors ``uuv/pos``, ``uuv/quat``, ``uuv/vel``, ``uuv/gyro``, ``uuv/probe_pos``
-* HOV: mocap body ``hov/`` (the attachment frame), body ``hov/hov``, sites ``hov/O``, ``hov/throat``, cradle geoms
-  ``hov/rail_port``, ``hov/rail_starboard``, ``hov/stop_plate``, ``hov/petal*``
+* HOV: the attachment frame ``hov/`` with slides along world x, y, z (``HOV_JOINTS``;
+  the plant prescribes their position and velocity), body ``hov/hov`` (its heading set
+  by the plant), sites ``hov/O``, ``hov/throat``, cradle geoms ``hov/rail_port``,
+  ``hov/rail_starboard``, ``hov/stop_plate``, ``hov/petal*``
 
 Fidelities:
 
@@ -38,6 +40,8 @@ from .spec_model import SpecParams
 FIDELITIES = ("fluid", "matched")
 MATCHED_JOINTS = ("x", "y", "z", "yaw")
 FREE_JOINT = "free"
+#: The HOV's slides along MuJoCo world x, y, z (full names).
+HOV_JOINTS = ("hov/x/", "hov/y/", "hov/z/")
 
 #: Isotropic part of the translational added mass put into the joints' armature:
 #: the largest of the three (sway, 477.2 kg). What remains (surge -309.6 kg, heave
@@ -120,7 +124,16 @@ def build_scene(config: SceneConfig = SceneConfig(), spec: SpecParams = SpecPara
             uuv.find("geom", name).remove()
     hov = mjcf.from_path(str(mdir / "hov_dock.xml"))
     hov_frame = arena.attach(hov)
-    hov_frame.mocap = "true"  # mocap bodies must be children of the world
+    # The HOV moves kinematically: the plant sets its slides' position and velocity at
+    # every step. Not a mocap body, whose contacts MuJoCo computes without the body's
+    # velocity: friction on the moving cradle would then act against the UUV's motion
+    # over the ground, not relative to the cradle (a box on a mocap platform moving at
+    # 0.5 m/s stays where it was). Its weight is compensated and its mass (tonnes) makes
+    # a contact with the UUV move it by nothing that lasts to the next step.
+    for name, axis in zip(("x", "y", "z"), np.eye(3)):
+        hov_frame.add("joint", name=name, type="slide", axis=axis)
+    for body in hov.find_all("body"):
+        body.gravcomp = 1.0
     uuv_frame = arena.attach(uuv)
 
     opt = arena.option
@@ -148,4 +161,4 @@ def build_scene(config: SceneConfig = SceneConfig(), spec: SpecParams = SpecPara
 
 def uuv_joints(scene: mjcf.RootElement) -> list[str]:
     """Full names of the UUV's joints in `scene`, in the order they were added."""
-    return [j.full_identifier for j in scene.find_all("joint")]
+    return [j.full_identifier for j in scene.find_all("joint") if j.full_identifier.startswith("uuv/")]
