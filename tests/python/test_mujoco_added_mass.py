@@ -1,7 +1,12 @@
-"""Added mass: the plant's initial acceleration is F / M with SPEC §2's M, per axis."""
+"""Added mass: the plant's initial acceleration is F / M with SPEC §2's M, per axis, and the
+fluid plant without drag follows Kirchhoff's 6-DOF equations (oracle.py)."""
+
+import math
 
 import numpy as np
 import pytest
+
+import oracle
 
 from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
 from plant_mujoco.added_mass import AddedMassRemainder
@@ -68,3 +73,39 @@ def test_munk_moments_are_counted_once():
     # FRD -> FLU flips y and z components of a torque.
     expected_flu = expected_frd * np.array([1.0, -1.0, -1.0])
     assert torque_flu == pytest.approx(expected_flu, rel=1e-9)
+
+
+def _inviscid_fluid_run(timestep, x0, roll, pitch, seconds):
+    plant = Plant(PlantConfig(scene=SceneConfig(fidelity="fluid", density=0.0, roll_pitch_damping=False,
+                                                timestep=timestep)))
+    s = plant.reset(x0, FAR, roll=roll, pitch=pitch)
+    rows = [np.concatenate([s.x, [s.roll, s.pitch]])]
+    for _ in range(round(seconds / 0.01)):
+        s = plant.step(np.zeros(6), 0.01)
+        rows.append(np.concatenate([s.x, [s.roll, s.pitch]]))
+    return np.array(rows)
+
+
+def test_fluid_plant_without_drag_follows_kirchhoffs_equations():
+    # With MuJoCo's fluid model off (density 0) and no roll/pitch damping, what is left of
+    # the fluid plant is its 6-DOF added mass (isotropic armature, rotational armature and
+    # the remainder's Kirchhoff terms, added_mass.py) and the buoyancy couple: the oracle's
+    # equations. From a tumbling start (surge, sway, heave, yaw rate, roll and pitch; yaw
+    # rate reaches 1.8 rad/s in the 3 s through the Munk moments) the two differ only by
+    # MuJoCo's first-order integrator: max 0.021 over every channel (m, rad, m/s, rad/s) at
+    # the plant's 0.002 s, 4.9x less than at 0.01 s (measured). A sign error in the
+    # remainder's Munk torque gives 0.15-3.7 in every channel at both timesteps.
+    x0 = np.array([0.0, 0.0, 0.0, 0.2, 0.8, 0.4, -0.3, 0.3])
+    roll, pitch, seconds = 0.15, -0.1, 3.0
+    ref = oracle.integrate6_inviscid(x0, roll, pitch, seconds, 0.01)
+    assert np.abs(ref[:, 7]).max() > 1.0  # it does tumble
+
+    def max_error(timestep):
+        e = _inviscid_fluid_run(timestep, x0, roll, pitch, seconds) - ref
+        e[:, 3] = (e[:, 3] + math.pi) % (2 * math.pi) - math.pi
+        return np.abs(e).max()
+
+    fine, coarse = max_error(0.002), max_error(0.01)
+    print(f"fluid plant, no drag, vs Kirchhoff: max difference {fine:.4f} at 0.002 s, {coarse:.4f} at 0.01 s")
+    assert fine < 0.05
+    assert coarse / fine > 4.0  # first order: the model is the oracle's, the rest is the step
