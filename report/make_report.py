@@ -540,9 +540,15 @@ def crosstool_section(rep: Report) -> None:
          "<code>etqmpc.fmu</code>, Case I", "RMS position difference below 5 cm; docked within 5 cm",
          "<code>tests/python/test_mujoco_closed_loop.py</code>"],
         ["MuJoCo <code>matched</code> against the Rust RK4 model, open loop, re-synchronised every 1 s",
-         "below 15 cm and 3 deg at timestep 0.01 s, 4x smaller at 0.002 s",
-         "<code>tests/python/test_mujoco_matched_rust.py</code>"],
-        ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II",
+         "Case I below 15 cm and 3 deg at timestep 0.01 s, Case II (with its current force) below 1 cm "
+         "and 2 deg; 4x smaller at 0.002 s", "<code>tests/python/test_mujoco_matched_rust.py</code>"],
+        ["MuJoCo <code>fluid</code> without drag against Kirchhoff's 6-DOF equations (an independent "
+         "integration)", "below 0.05 at timestep 0.002 s, 4x smaller than at 0.01 s",
+         "<code>tests/python/test_mujoco_added_mass.py</code>"],
+        ["MuJoCo, both fidelities: in a sea current as in still water; a docking with the HOV and the "
+         "water moving as at rest", "the same relative motion to 1e-9",
+         "<code>tests/python/test_mujoco_current.py</code>"],
+        ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II; <code>matched</code>, Case II",
          "docked within 5 cm, |thrust| at most 500 N, roll and pitch below 10 deg, no solver failure",
          "<code>tests/python/test_mujoco_closed_loop.py</code>"],
     ], "text"))
