@@ -38,8 +38,8 @@ def seen_from_the_water(s, t, current=CURRENT):
 
 def runs(fidelity, seconds=4.0, seed=11):
     """The same thrust (random steps held 0.5 s) twice: in the current, starting at rest
-    relative to the ground, seen from the water; and in still water, starting at the
-    water's velocity relative to that vehicle, minus the current."""
+    over the ground, seen from the water; and in still water, starting at minus the
+    current (the first vehicle's velocity relative to its water)."""
     rng = np.random.default_rng(seed)
     thrust = np.repeat(rng.uniform(-400, 400, size=(round(seconds / 0.5), 6)), round(0.5 / DT), axis=0)
     in_current = Plant(PlantConfig(scene=SceneConfig(fidelity=fidelity, current_ned=tuple(CURRENT))))
