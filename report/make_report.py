@@ -548,7 +548,8 @@ def crosstool_section(rep: Report) -> None:
         ["MuJoCo, both fidelities: in a sea current as in still water; a docking with the HOV and the "
          "water moving as at rest", "the same relative motion to 1e-9",
          "<code>tests/python/test_mujoco_current.py</code>"],
-        ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II; <code>matched</code>, Case II",
+        ["MuJoCo <code>fluid</code> + <code>etqmpc.fmu</code>, Case I and II, Case I in a sea current; "
+         "<code>matched</code>, Case II",
          "docked within 5 cm, |thrust| at most 500 N, roll and pitch below 10 deg, no solver failure",
          "<code>tests/python/test_mujoco_closed_loop.py</code>"],
     ], "text"))

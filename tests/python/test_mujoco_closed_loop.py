@@ -30,6 +30,16 @@ def fluid_case2(tmp_path_factory):
     return out
 
 
+#: A sea current the controller does not know (NED, m/s): `plant_mujoco dock --current`.
+SEA_CURRENT = (0.2, 0.1, 0.0)
+
+
+@pytest.fixture(scope="module")
+def fluid_case1_current():
+    return summarize(run_dock(DockRunConfig(fmu=fmu_path("etqmpc"), case=1, fidelity="fluid",
+                                            current_ned=SEA_CURRENT)))
+
+
 def _can_render():
     """Whether MuJoCo renders in this process at all (a one-geom scene through the same
     path as the plant's renders, dm_control's Physics.render on MUJOCO_GL): where it
@@ -62,6 +72,11 @@ def _check_docking(s):
 
 def test_fluid_case1_docks(fluid_case1):
     _check_docking(fluid_case1)
+
+
+def test_fluid_case1_docks_in_a_sea_current(fluid_case1_current):
+    # The NMPC's model has no current; the trigger and the re-solves absorb it.
+    _check_docking(fluid_case1_current)
 
 
 def test_fluid_case2_writes_outputs(fluid_case2):
@@ -197,12 +212,22 @@ FLUID_ROW = (r"docked, captured at ([0-9.]+) s, final error ([0-9.]+) cm / ([0-9
              r"max roll ([0-9.]+) deg, pitch ([0-9.]+) deg")
 
 
-@pytest.mark.parametrize("case", [1, 2])
-def test_readme_shows_these_fluid_runs(case, fluid_case1, fluid_case2):
+FLUID_ROWS = {
+    "case1": "`fluid` + `etqmpc.fmu`, Case I",
+    "case2": "`fluid` + `etqmpc.fmu`, Case II",
+    "case1_current": "`fluid` + `etqmpc.fmu`, Case I in a sea current of (0.2, 0.1, 0) m/s NED, "
+                     "which the controller does not know",
+}
+
+
+@pytest.mark.parametrize("case", list(FLUID_ROWS))
+def test_readme_shows_these_fluid_runs(case, fluid_case1, fluid_case2, fluid_case1_current):
     # The runs are deterministic, so README's figures must be these, rounded as printed.
-    s = fluid_case1 if case == 1 else json.loads((fluid_case2 / "summary.json").read_text())
-    capture, pos, vel, solves, roll, pitch = _readme_row(
-        f"`fluid` + `etqmpc.fmu`, Case {'I' * case}", FLUID_ROW)
+    if case == "case2":
+        s = json.loads((fluid_case2 / "summary.json").read_text())
+    else:
+        s = fluid_case1 if case == "case1" else fluid_case1_current
+    capture, pos, vel, solves, roll, pitch = _readme_row(FLUID_ROWS[case], FLUID_ROW)
     assert s["docked"] and int(solves) == s["solves"]
     for printed, value in ((capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"]),
                            (vel, 100 * s["final_velocity_error"]), (roll, s["max_roll_deg"]),
