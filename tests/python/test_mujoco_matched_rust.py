@@ -73,7 +73,7 @@ def fine(rust_run):
 
 
 # Max position (m) and heading (deg) difference at timestep 0.01 s. Case I: the issue's
-# bounds (observed 0.44 cm, 0.81 deg on the current thrust; 0.24 cm, 0.55 deg on the thrust
+# bounds (observed 0.44 cm, 0.81 deg on this build's thrust; 0.24 cm, 0.55 deg on the thrust
 # before the QP crossover moved the run); a 10 % error in one added mass or damping
 # coefficient moves 1 s of this saturated sequence by centimetres and degrees. Case II:
 # tight enough for the current force (observed 0.27 cm, 0.50 deg; measured with the

@@ -186,8 +186,8 @@ def _dock(args: argparse.Namespace) -> int:
     print(f"MuJoCo {s['fidelity']} plant, Case {s['case']}, {s['controller']} FMU: "
           f"{'docked' if s['docked'] else 'NOT docked'} (capture {capture})")
     print(f"  final position error {100 * s['final_position_error']:.2f} cm, velocity error "
-          f"{100 * s['final_velocity_error']:.2f} cm/s, solves {s['solves']}, max |thrust| {s['max_abs_thrust']:.1f} N, "
-          f"max roll {s['max_roll_deg']:.2f} deg, pitch {s['max_pitch_deg']:.2f} deg, wall {s['wall_time_s']:.1f} s")
+          f"{100 * s['final_velocity_error']:.2f} cm/s, solves {s['solves']}, "
+          f"max |thrust| {s['max_abs_thrust']:.1f} N, max roll {s['max_roll_deg']:.2f} deg, pitch {s['max_pitch_deg']:.2f} deg, wall {s['wall_time_s']:.1f} s")
     if not config.link.is_ideal():
         print(f"  link: {s['link_messages_lost']} messages lost, {s['link_bits_per_second']:.0f} bit/s, "
               f"{s['rejected_samples']} ticks without a sample")

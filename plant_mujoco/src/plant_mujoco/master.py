@@ -244,7 +244,8 @@ def _dock_reason(held: bool, capture: int | None, run: DockRun, tol) -> str:
     how = "probe in the throat" if probe[capture] < tol.probe_tolerance else "cradle contact"
     t = run.column("t")[capture]
     if not held:
-        return f"captured at t = {t:.2f} s ({how}) but the probe left the throat afterwards (max {100 * probe[capture:].max():.1f} cm)"
+        return (f"captured at t = {t:.2f} s ({how}) but the probe left the throat afterwards "
+                f"(max {100 * probe[capture:].max():.1f} cm)")
     return (f"captured at t = {t:.2f} s ({how}), held to the end: probe within {100 * probe[capture:].max():.1f} cm "
             f"of the throat, cradle contact on {100 * contact[capture:].mean():.0f} % of the ticks")
 
