@@ -45,7 +45,7 @@ from . import frames
 from .added_mass import AddedMassRemainder
 from .dock_detector import DockCriteria, DockStatus, detect
 from .hov import HovMotion
-from .scene import HOV_JOINTS, SceneConfig, build_scene, translational_armature, uuv_joints
+from .scene import SceneConfig, build_scene, joints, translational_armature
 from .spec_model import SpecParams, ThrusterLayout
 
 THRUSTERS = tuple(f"uuv/T{i}" for i in range(1, 7))
@@ -103,9 +103,10 @@ class Plant:
         self.mjcf_model = build_scene(config.scene, spec)
         self.physics = mjcf.Physics.from_mjcf_model(self.mjcf_model)
         # fluid: [free]; matched: [x, y, z, yaw] (world slides and yaw hinge).
-        self._joints = uuv_joints(self.mjcf_model)
+        self._joints = joints(self.mjcf_model, "uuv")
+        self._hov_joints = joints(self.mjcf_model, "hov")  # slides along MuJoCo world x, y, z
         self._current_mj = frames.flip(config.scene.current_ned)
-        self._hov = HovMotion()
+        self._use_hov(HovMotion())
         self._disturbance = np.zeros(4)  # NED X, Y, Z (N) and N (N m)
         self._accel = np.zeros(6)
         self._added = self._setup_added_mass()
@@ -221,7 +222,7 @@ class Plant:
             hov.validate()
         except ValueError as e:
             raise PlantError(str(e)) from e
-        self._hov = hov
+        self._use_hov(hov)
         self._disturbance = np.zeros(4)
         self._accel = np.zeros(6)
         self.physics.reset()
@@ -325,14 +326,20 @@ class Plant:
             named.qpos[self._joints] = [*p_mj, -x0[3]]
             named.qvel[self._joints] = [*v_world, omega_flu[2]]
 
+    def _use_hov(self, hov: HovMotion) -> None:
+        """Move the HOV by `hov` from now on. Its heading is constant: set once on its body,
+        relative to its slides' frame, which does not turn (physics.reset resets the data,
+        not the model); its velocity too."""
+        self._hov = hov
+        self._hov_velocity_mj = frames.flip(hov.velocity_ned())
+        self.physics.named.model.body_quat[HOV_BODY] = frames.mj_quat_from_ned_euler(0.0, 0.0, hov.pose(0.0)[3])
+
     def _place_hov(self, t: float) -> None:
-        """The HOV at its pose and velocity for time `t` (its heading is constant: set
-        on its body, relative to the slides' frame, which does not turn)."""
-        pose = self._hov.pose(t)
-        named = self.physics.named
-        named.model.body_quat[HOV_BODY] = frames.mj_quat_from_ned_euler(0.0, 0.0, pose[3])
-        named.data.qpos[list(HOV_JOINTS)] = frames.flip(pose[:3])
-        named.data.qvel[list(HOV_JOINTS)] = frames.flip(self._hov.velocity_ned())
+        """The HOV's slides at its position and velocity for time `t` (its heading is set
+        by ``reset``)."""
+        named = self.physics.named.data
+        named.qpos[self._hov_joints] = frames.flip(self._hov.pose(t)[:3])
+        named.qvel[self._hov_joints] = self._hov_velocity_mj
 
     def _forward(self) -> None:
         try:

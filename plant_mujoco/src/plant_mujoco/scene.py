@@ -5,12 +5,12 @@ arena, adds the UUV's joints for the chosen fidelity and sets the medium
 (density, current via option/wind). Everything the plant later reads by name is
 named here:
 
-* joints (on the UUV's attachment frame; ``uuv_joints`` gives their full names):
+* joints (on the UUV's attachment frame; ``joints(scene, "uuv")`` gives their full names):
   ``free`` (fluid) or ``x``, ``y``, ``z``, ``yaw`` (matched)
 * UUV: body ``uuv/hull``, sites ``uuv/G``, ``uuv/probe``, actuators ``uuv/T1..T6``,
   sensors ``uuv/pos``, ``uuv/quat``, ``uuv/vel``, ``uuv/gyro``, ``uuv/probe_pos``
-* HOV: the attachment frame ``hov/`` with slides along world x, y, z (``HOV_JOINTS``;
-  the plant prescribes their position and velocity), body ``hov/hov`` (its heading set
+* HOV: the attachment frame ``hov/`` with slides along world x, y, z
+  (``joints(scene, "hov")``; the plant prescribes their position and velocity), body ``hov/hov`` (its heading set
   by the plant), sites ``hov/O``, ``hov/throat``, cradle geoms ``hov/rail_port``,
   ``hov/rail_starboard``, ``hov/stop_plate``, ``hov/petal*``
 
@@ -40,8 +40,6 @@ from .spec_model import SpecParams
 FIDELITIES = ("fluid", "matched")
 MATCHED_JOINTS = ("x", "y", "z", "yaw")
 FREE_JOINT = "free"
-#: The HOV's slides along MuJoCo world x, y, z (full names).
-HOV_JOINTS = ("hov/x/", "hov/y/", "hov/z/")
 
 #: Isotropic part of the translational added mass put into the joints' armature:
 #: the largest of the three (sway, 477.2 kg). What remains (surge -309.6 kg, heave
@@ -159,6 +157,7 @@ def build_scene(config: SceneConfig = SceneConfig(), spec: SpecParams = SpecPara
     return arena
 
 
-def uuv_joints(scene: mjcf.RootElement) -> list[str]:
-    """Full names of the UUV's joints in `scene`, in the order they were added."""
-    return [j.full_identifier for j in scene.find_all("joint") if j.full_identifier.startswith("uuv/")]
+def joints(scene: mjcf.RootElement, model: str) -> list[str]:
+    """Full names of the joints of `model` ("uuv" or "hov") in `scene`, in the order they
+    were added."""
+    return [j.full_identifier for j in scene.find_all("joint") if j.full_identifier.startswith(f"{model}/")]
