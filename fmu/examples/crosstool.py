@@ -14,7 +14,6 @@ cross-tool section; the exit status is 1 if a tie fails.
 """
 
 import argparse
-import csv
 import json
 import sys
 import time
@@ -27,7 +26,7 @@ import ecos_closed_loop  # noqa: E402
 import fmpy_closed_loop  # noqa: E402
 import libcosim_closed_loop  # noqa: E402
 import ssp_closed_loop  # noqa: E402
-from fmpy_closed_loop import DEFAULT_FMU_DIR, STATE, Result  # noqa: E402
+from fmpy_closed_loop import DEFAULT_FMU_DIR  # noqa: E402
 
 CASE = 1
 
@@ -65,17 +64,6 @@ TIES = [
 ]
 
 
-def rust_result(path, steps):
-    """The first `steps` rows of an `etqmpc dock` CSV (t, x..r, ..., u1..u6) as a Result's
-    x and thrust (its x_end is the last row's state: `tie` compares the sequences only).
-    Rust writes the shortest decimal that reads back to the same double."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))[:steps]
-    x = np.array([[float(r[n]) for n in STATE] for r in rows])
-    u = np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows])
-    return Result(np.array([float(r["t"]) for r in rows]), x, u, x[-1], 0.0)
-
-
 def tie(a, b, why):
     """Whether Results `a` and `b` are the same run bit for bit, and their largest differences."""
     same_shape = a.x.shape == b.x.shape and a.thrust.shape == b.thrust.shape
@@ -109,7 +97,7 @@ def main(argv=None):
         steps = len(results["fmpy_gauss_seidel"].t)
         ties["fmpy_gauss_seidel=rust"] = {
             "run": "fmpy_gauss_seidel", "reference": str(a.rust_csv),
-            **tie(results["fmpy_gauss_seidel"], rust_result(a.rust_csv, steps),
+            **tie(results["fmpy_gauss_seidel"], fmpy_closed_loop.read_rust_csv(a.rust_csv, steps),
                   "the in-process order of `etqmpc dock`")}
     a.out.mkdir(parents=True, exist_ok=True)
     doc = {"case": CASE, "duration_s": a.duration, "runs": table, "ties": ties}

@@ -9,6 +9,7 @@ fixed-step algorithm does. The tests in tests/python/test_fmu_*.py import this m
 """
 
 import argparse
+import csv
 import math
 import sys
 from dataclasses import dataclass, field
@@ -147,6 +148,17 @@ def run(fmu_dir, case=1, duration=20.0, h=0.01, jacobi=False, moving_dock=True, 
 
 
 DEFAULT_FMU_DIR = Path(__file__).resolve().parents[2] / "target" / "fmu"
+
+
+def read_rust_csv(path, steps=None):
+    """The first `steps` rows (all by default) of an `etqmpc dock` CSV (t, x..r, ..., u1..u6)
+    as a Result: the state and the thrust per row (x_end the last row's state). Rust writes
+    the shortest decimal that reads back to the same double, so the values are exact."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))[:steps]
+    x = np.array([[float(r[n]) for n in STATE] for r in rows])
+    u = np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows])
+    return Result(np.array([float(r["t"]) for r in rows]), x, u, x[-1], 0.0)
 
 
 def fmu_paths(fmu_dir):

@@ -1,33 +1,17 @@
 """fmpy closed loop of etqmpc.fmu and uuv_plant.fmu (Gauss-Seidel, h = 0.01 s, Case I)
 against the Rust in-process run of the same case (`etqmpc dock`)."""
 
-import csv
-import json
-import subprocess
-
 import numpy as np
 import pytest
 
 import fmpy_closed_loop
-from fmu_common import ETQMPC_CLI, FMU_DIR, fmu_path
-
-STATE = fmpy_closed_loop.STATE
+from fmu_common import FMU_DIR, fmu_path, rust_dock
 
 
 @pytest.fixture(scope="module")
 def rust_run(tmp_path_factory):
-    assert ETQMPC_CLI.is_file(), f"{ETQMPC_CLI} is missing: run `make build` (make test does)"
-    out = tmp_path_factory.mktemp("rust_case1")
-    subprocess.run([str(ETQMPC_CLI), "dock", "--case", "1", "--controller", "etqmpc", "--out", str(out)],
-                   check=True, capture_output=True)
-    with open(out / "etqmpc.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    summary = json.loads((out / "summary.json").read_text())
-    return {
-        "x": np.array([[float(r[n]) for n in STATE] for r in rows]),
-        "thrust": np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows]),
-        "solves": summary["controllers"]["etqmpc"]["solves"],
-    }
+    run, summary = rust_dock(tmp_path_factory.mktemp("rust_case1"), "--case", "1")
+    return {"x": run.x, "thrust": run.thrust, "solves": summary["controllers"]["etqmpc"]["solves"]}
 
 
 @pytest.fixture(scope="module")

@@ -5,12 +5,11 @@ reported as different, with the script's exit status 1."""
 import csv
 import json
 import math
-import subprocess
 
 import pytest
 
 import crosstool
-from fmu_common import ETQMPC_CLI, fmu_path
+from fmu_common import fmu_path, rust_dock
 
 DURATION = "2"
 
@@ -18,11 +17,9 @@ DURATION = "2"
 @pytest.fixture(scope="module")
 def rust_csv(tmp_path_factory):
     fmu_path("etqmpc"), fmu_path("uuv_plant")
-    assert ETQMPC_CLI.is_file(), f"{ETQMPC_CLI} is missing: run `make build` (make test does)"
     d = tmp_path_factory.mktemp("rust")
     (d / "case1.toml").write_text(f"case = 1\nduration = {DURATION}\n")
-    subprocess.run([str(ETQMPC_CLI), "dock", "--config", str(d / "case1.toml"), "--controller", "etqmpc",
-                    "--out", str(d)], check=True, capture_output=True)
+    rust_dock(d, "--config", str(d / "case1.toml"))
     return d / "etqmpc.csv"
 
 

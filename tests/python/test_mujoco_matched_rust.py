@@ -9,20 +9,17 @@ unstable (the Munk moment (M22 - M11) u v, e-folding in well under a second), so
 timesteps). Over 1 s segments the difference is what the two integrators make of the
 same model, and it shrinks with the MuJoCo timestep."""
 
-import csv
 import math
 import re
-import subprocess
 
 import numpy as np
 import pytest
 
-from fmu_common import ETQMPC_CLI
+from fmu_common import rust_dock
 from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
 from plant_mujoco.master import CASE_DISTURBANCE
 from readme import rounds_to, section, table_row
 
-STATE = ("x", "y", "z", "psi", "u", "v", "w", "r")
 DT = 0.01
 SEGMENT = 100  # ticks between re-synchronisations (1 s)
 # Far from the UUV: no cradle contact, so only the hydrodynamics are compared.
@@ -34,16 +31,9 @@ def rust_run(request, tmp_path_factory):
     """The Rust ETQMPC run of a case: (case, states, thrusts), row k the state at tick k
     and the thrust applied over it."""
     case = request.param
-    assert ETQMPC_CLI.is_file(), f"{ETQMPC_CLI} is missing: run `make build` (make test does)"
-    out = tmp_path_factory.mktemp(f"rust_case{case}_thrust")
-    subprocess.run([str(ETQMPC_CLI), "dock", "--case", str(case), "--controller", "etqmpc", "--out", str(out)],
-                   check=True, capture_output=True)
-    with open(out / "etqmpc.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    x = np.array([[float(r[n]) for n in STATE] for r in rows])
-    thrust = np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows])
-    assert x.shape == (2000, 8) and np.abs(thrust).max() > 400  # the saturated, bang-bang sequence
-    return case, x, thrust
+    run, _ = rust_dock(tmp_path_factory.mktemp(f"rust_case{case}_thrust"), "--case", str(case))
+    assert run.x.shape == (2000, 8) and np.abs(run.thrust).max() > 400  # the saturated, bang-bang sequence
+    return case, run.x, run.thrust
 
 
 def differences(timestep, case, x_ref, thrust):
