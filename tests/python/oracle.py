@@ -76,6 +76,11 @@ def euler_from_quat(q):
     return roll, pitch, psi
 
 
+def body_to_ned(roll, pitch, psi):
+    """Rz(psi) Ry(pitch) Rx(roll): the rotation from the body (FRD) to NED."""
+    return rotation(quat_from_euler(roll, pitch, psi))
+
+
 def rotation(q):
     w, x, y, z = q / np.linalg.norm(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

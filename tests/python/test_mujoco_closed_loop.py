@@ -208,6 +208,14 @@ def _readme_row(first_cell, pattern):
     return m.groups()
 
 
+def _assert_readme_shows(row, s, solves, figures):
+    """The run `s` docked, with the printed solves, and each (printed, measured) figure is the
+    measured one rounded as printed (the runs are deterministic)."""
+    assert s["docked"] and int(solves) == s["solves"], (row, solves, s["solves"])
+    for printed, value in figures:
+        assert rounds_to(printed, value), (row, printed, value)
+
+
 FLUID_ROW = (r"docked, captured at ([0-9.]+) s, final error ([0-9.]+) cm / ([0-9.]+) cm/s, (\d+) solves, "
              r"max roll ([0-9.]+) deg, pitch ([0-9.]+) deg")
 
@@ -228,11 +236,9 @@ def test_readme_shows_these_fluid_runs(case, fluid_case1, fluid_case2, fluid_cas
     else:
         s = fluid_case1 if case == "case1" else fluid_case1_current
     capture, pos, vel, solves, roll, pitch = _readme_row(FLUID_ROWS[case], FLUID_ROW)
-    assert s["docked"] and int(solves) == s["solves"]
-    for printed, value in ((capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"]),
-                           (vel, 100 * s["final_velocity_error"]), (roll, s["max_roll_deg"]),
-                           (pitch, s["max_pitch_deg"])):
-        assert rounds_to(printed, value), (case, printed, value)
+    _assert_readme_shows(case, s, solves, (
+        (capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"]),
+        (vel, 100 * s["final_velocity_error"]), (roll, s["max_roll_deg"]), (pitch, s["max_pitch_deg"])))
 
 
 def test_readme_shows_this_matched_run(matched_and_fmu_plant):
@@ -242,16 +248,14 @@ def test_readme_shows_this_matched_run(matched_and_fmu_plant):
         "`matched` + `etqmpc.fmu` vs `uuv_plant.fmu` + `etqmpc.fmu`, Case I",
         r"RMS position difference ([0-9.]+) cm; docked, capture ([0-9.]+) s, final error ([0-9.]+) cm, "
         r"(\d+) solves")
-    assert s["docked"] and int(solves) == s["solves"]
-    for printed, value in ((rms, 100 * _rms_position_difference(mj, ref)), (capture, s["capture_time_s"]),
-                           (pos, 100 * s["final_position_error"])):
-        assert rounds_to(printed, value), (printed, value)
+    _assert_readme_shows("matched Case I", s, solves, (
+        (rms, 100 * _rms_position_difference(mj, ref)), (capture, s["capture_time_s"]),
+        (pos, 100 * s["final_position_error"])))
 
 
 def test_readme_shows_the_matched_case_two_run(matched_case2):
     s = matched_case2
     capture, pos, solves = _readme_row("`matched` + `etqmpc.fmu`, Case II",
                                        r"docked, capture ([0-9.]+) s, final error ([0-9.]+) cm, (\d+) solves")
-    assert s["docked"] and int(solves) == s["solves"]
-    for printed, value in ((capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"])):
-        assert rounds_to(printed, value), (printed, value)
+    _assert_readme_shows("matched Case II", s, solves,
+                         ((capture, s["capture_time_s"]), (pos, 100 * s["final_position_error"])))

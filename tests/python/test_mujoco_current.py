@@ -5,27 +5,16 @@ model) must see the velocity relative to it (Fossen's relative-velocity model). 
 HOV moving too, at the water's velocity, a docking must go as it does with both at rest, so
 the cradle's contacts must see the HOV's velocity."""
 
-import math
-
 import numpy as np
 import pytest
 
+from oracle import body_to_ned
 from plant_mujoco import HovMotion, Plant, PlantConfig, SceneConfig
 
 DT = 0.01
 FAR = HovMotion(pose0=(1e3, 1e3, 1e3, 0.0), body_velocity=(0.0, 0.0))
 CURRENT = np.array([0.4, -0.3, 0.2])  # NED, m/s
 PSI0 = 0.7
-
-
-def body_to_ned(roll, pitch, psi):
-    """Rz(psi) Ry(pitch) Rx(roll): body (FRD) to NED, written here from the convention."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(psi), math.sin(psi))
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    return rz @ ry @ rx
 
 
 def seen_from_the_water(s, t, current=CURRENT):
