@@ -359,7 +359,7 @@ impl DockingController {
         out
     }
 
-    fn local_thrust(&self, x_q: &State, x_d: &State) -> Thrust {
+    pub(crate) fn local_thrust(&self, x_q: &State, x_d: &State) -> Thrust {
         self.local.command(x_q, x_d).thrust
     }
 

@@ -181,6 +181,64 @@ fn sparse_injected_solver_failures_fall_back_and_dock() {
 }
 
 #[test]
+fn a_failed_solve_after_a_long_local_episode_falls_back_to_the_local_law() {
+    // SPEC §5: on a failed solve, keep the shifted previous plan only while it
+    // lasts, else the local law. After the local law has held the vehicle for
+    // more than N ticks the plan has run out, so the first solve after it
+    // (LocalModeExit), made to fail here, must hand the tick to the local law.
+    // Before the plan's age counted the local ticks, it applied an entry of a
+    // plan tens of ticks old (up to 160 N where the law asked for 16 N).
+    let s = Scenario::case(1).unwrap();
+    let x0 = State::from(s.uuv0);
+    let mut ctrl =
+        DockingController::new(ControllerKind::Etqmpc, &s.controller, &x0, &s.dock).unwrap();
+    let plant = s.controller.uuv().unwrap();
+    let n = s.controller.nmpc.horizon;
+    let dt = s.dt();
+    // `planned`: a solve succeeded since the last injected failure (the
+    // fallback then drops the plan, and the next solves start from none).
+    let (mut x, mut planned, mut streak, mut armed, mut checked) = (x0, false, 0, false, 0);
+    for k in 0..s.steps() {
+        let t = k as f64 * dt;
+        if planned && streak > n && !armed {
+            // Pending until the next solve: the tick that leaves the local law.
+            ctrl.inject_solver_faults(SolverFaults::new(InjectedFault::Infeasible, 1, 0));
+            armed = true;
+        }
+        let out = ctrl.step(t, &x, &s.dock_state(t));
+        if out.failed {
+            assert!(armed, "tick {k}: only the injected solve fails");
+            assert_eq!(
+                out.cause,
+                Some(crate::trigger::TriggerCause::LocalModeExit),
+                "tick {k}"
+            );
+            assert!(
+                out.local_mode,
+                "tick {k}: a plan older than N ticks was applied"
+            );
+            assert_eq!(
+                out.thrust,
+                ctrl.local_thrust(&out.x_q, &out.x_d),
+                "tick {k}"
+            );
+            (armed, planned) = (false, false);
+            checked += 1;
+        } else if out.triggered() {
+            planned = true;
+        }
+        streak = if out.local_mode && !out.failed {
+            streak + 1
+        } else {
+            0
+        };
+        x = plant.rk4(&x, &out.thrust, &s.disturbance(&x), dt);
+    }
+    // With a failure at each such exit, Case I has 4 of them (measured).
+    assert!(checked >= 3, "{checked} failed exits checked");
+}
+
+#[test]
 fn a_run_of_failed_solves_is_held_by_the_fallback() {
     // The first 200 solves all fail (no plan ever: the local law holds the vehicle
     // through the start), then the NMPC takes over and docks.

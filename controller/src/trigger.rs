@@ -139,7 +139,9 @@ impl EventTrigger {
         None
     }
 
-    /// Ticks since the plan was made: the index of the plan entry for this tick.
+    /// Ticks since the plan was made, whatever ran in them (its entries, or
+    /// the local law): the index of the plan entry for this tick, and the
+    /// shift of the next solve's warm start (SPEC §5).
     pub fn elapsed(&self) -> usize {
         self.elapsed
     }
@@ -156,14 +158,18 @@ impl EventTrigger {
         self.elapsed += 1;
     }
 
-    /// The local law ran this tick: the next NMPC tick must solve afresh.
+    /// The local law ran this tick: the next NMPC tick must solve afresh, and
+    /// the plan, its warm start, is a tick older.
     pub fn enter_local_mode(&mut self) {
         self.local_mode = true;
+        self.elapsed += 1;
     }
 
-    /// Drop the plan (a failure left none usable).
+    /// Drop the plan (a failure left none usable); the local law runs this
+    /// tick, which the plan's age counts as well.
     pub fn drop_plan(&mut self) {
         self.has_plan = false;
+        self.elapsed += 1;
     }
 
     /// Theoretical minimum interval `gamma T` (Theorem 1), s.
@@ -203,6 +209,28 @@ mod tests {
         assert_eq!(t.check(&x, &p, 5), None);
         t.enter_local_mode();
         assert_eq!(t.check(&p[0], &p, 5), Some(TriggerCause::LocalModeExit));
+    }
+
+    #[test]
+    fn the_plan_ages_through_the_local_law() {
+        // SPEC §5: the warm start is the plan shifted by the ticks since it was
+        // made, and a failed solve keeps it only while it lasts. Ticks under the
+        // local law count: before, the age froze when the local law took over,
+        // so a solve 40 ticks later shifted its warm start by 2.
+        let mut t = EventTrigger::new(TriggerSettings::default(), &[1.0; 8]).unwrap();
+        t.plan_made();
+        t.advance();
+        t.advance();
+        for _ in 0..40 {
+            t.enter_local_mode();
+        }
+        assert_eq!(t.elapsed(), 42);
+        let p = plan(5);
+        assert_eq!(t.check(&p[0], &p, 5), Some(TriggerCause::LocalModeExit));
+        t.drop_plan();
+        assert_eq!(t.elapsed(), 43);
+        t.plan_made();
+        assert_eq!(t.elapsed(), 0);
     }
 
     #[test]

@@ -1157,3 +1157,45 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
         "median {median:.1e} p99 {p99:.1e}"
     );
 }
+
+/// The input-rate term (`s > 0`, Clarabel only: the Riccati path refuses it)
+/// as [`QpData`] documents it, `0.5 sum_{k>=0} (du_k - du_{k-1})' diag(rate)
+/// (..)` with `du_{-1} = 0`: the SQP's gradient and NLP cost price the first
+/// thrust's change against the thrust applied before, so its curvature is in
+/// the Hessian too. Before, Clarabel's Hessian left the k = 0 term out and
+/// solved another QP: over these 200 QPs its objective was up to 1.5 (relative)
+/// and its thrust's effect on the states 7.9e-2 off the exact solution's. Now
+/// (measured) 2.4e-10 and 1.1e-5, against the exact solution (`exact_qp`, which
+/// condenses the term independently). Bounds: objective 1e-7, effect through B
+/// 1e-4 (Clarabel's own accuracy on such QPs; the thrust itself is not
+/// compared, as R = 1e-4 leaves it flat along Theta's null space: 2.7e-4 of
+/// u_max there).
+#[test]
+fn clarabel_solves_the_input_rate_term_it_documents() {
+    let model = Uuv::default();
+    let mut rng = Rng(0x5eed_0f_4a7e);
+    let mut solvers = Solvers::default();
+    let (mut worst_u, mut worst_b, mut worst_j) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for case in 0..200 {
+        let n = 1 + rng.below(12);
+        let kind = [Kind::Mild, Kind::Saturated][case % 2];
+        let st = settings(n);
+        let (cl, _) = solvers.get(&st, &model);
+        let mut d = box_only(random_qp(&mut rng, &st, &model, kind));
+        // rate = 2 dt S, S from 1e-4 to 1e-2 per thruster (the study's is 1e-3).
+        d.rate = Thrust::from_fn(|_, _| 2.0 * st.dt * 10f64.powf(-4.0 + 2.0 * rng.uniform()));
+        let mut sc = QpSolution::new(n);
+        assert!(cl.solve(&d, &mut sc).solved(), "case {case}");
+        let exact = exact_qp(&d, &sc).expect("exact solution");
+        let e = differences(&d, &sc, &exact);
+        worst_u = worst_u.max(e[2]);
+        worst_b = worst_b.max(e[1]);
+        worst_j = worst_j.max(e[3]);
+    }
+    println!(
+        "rate term: Clarabel against exact, thrust {worst_u:.1e} of u_max, through B {worst_b:.1e}, \
+         objective {worst_j:.1e}"
+    );
+    assert!(worst_b < 1e-4, "thrust through B {worst_b:e}");
+    assert!(worst_j < 1e-7, "objective {worst_j:e}");
+}

@@ -42,8 +42,6 @@ pub struct Condensed {
 }
 
 pub fn condense(d: &QpData) -> Condensed {
-    // The rate term couples neighbouring thrusts; the QPs tested here have none.
-    assert!(d.rate.iter().all(|r| *r == 0.0), "condense: rate term");
     let n = d.n;
     let nu = 6 * n;
     let mut f = vec![d.dx0];
@@ -67,7 +65,14 @@ pub fn condense(d: &QpData) -> Condensed {
     let (mut lb, mut ub) = (DVector::zeros(nu), DVector::zeros(nu));
     for k in 0..n {
         for i in 0..6 {
-            h[(6 * k + i, 6 * k + i)] += d.r_diag[k][i];
+            // The rate term `0.5 sum_{k>=0} (du_k - du_{k-1})' S (..)`, du_{-1} = 0.
+            h[(6 * k + i, 6 * k + i)] += d.r_diag[k][i] + d.rate[i];
+            if k > 0 {
+                let (a, b) = (6 * k + i, 6 * (k - 1) + i);
+                h[(b, b)] += d.rate[i];
+                h[(a, b)] -= d.rate[i];
+                h[(b, a)] -= d.rate[i];
+            }
             q[6 * k + i] += d.r_lin[k][i];
             lb[6 * k + i] = d.u_lb[k][i];
             ub[6 * k + i] = d.u_ub[k][i];

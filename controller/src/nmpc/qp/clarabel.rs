@@ -212,11 +212,10 @@ impl ClarabelQp {
         }
         for k in 0..n {
             for i in 0..NU {
-                // The rate term `0.5 sum_{k>=1} (du_k - du_{k-1})' S (..)`.
-                let mut r = d.r_diag[k][i];
-                if k > 0 {
-                    r += d.rate[i];
-                }
+                // The rate term `0.5 sum_{k>=0} (du_k - du_{k-1})' S (..)`: its
+                // own term (for k = 0 against the thrust applied before, as the
+                // NLP cost and the gradient have it) and the next one's.
+                let mut r = d.r_diag[k][i] + d.rate[i];
                 if k + 1 < n {
                     r += d.rate[i];
                     pv[self.p_rate[k * NU + i]] = -d.rate[i];

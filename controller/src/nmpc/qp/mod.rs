@@ -9,7 +9,7 @@
 //! ```text
 //! min  sum_{k=0}^{N}   0.5 dx_k' diag(q_diag_k) dx_k + q_lin_k' dx_k
 //!    + sum_{k=0}^{N-1} 0.5 du_k' diag(r_diag_k) du_k + r_lin_k' du_k
-//!    + 0.5 sum_{k=1}^{N-1} (du_k - du_{k-1})' diag(rate) (du_k - du_{k-1})
+//!    + 0.5 sum_{k=0}^{N-1} (du_k - du_{k-1})' diag(rate) (du_k - du_{k-1}),  du_{-1} = 0
 //!    + sum_{k=1}^{N} sum_c (box_l1 sv_{k,c} + box_l2 sv_{k,c}^2)
 //!    + term_l1 st + term_l2 st^2
 //! s.t. dx_0 = dx0,  dx_{k+1} = A_k dx_k + B_k du_k + c_k,
@@ -246,10 +246,9 @@ impl QpData {
         for k in 0..self.n {
             let u = &sol.du[k];
             j += 0.5 * u.dot(&self.r_diag[k].component_mul(u)) + self.r_lin[k].dot(u);
-            if k > 0 {
-                let d = u - sol.du[k - 1];
-                j += 0.5 * d.dot(&self.rate.component_mul(&d));
-            }
+            // k = 0 against the thrust applied before, which is data (du_{-1} = 0).
+            let d = if k > 0 { u - sol.du[k - 1] } else { *u };
+            j += 0.5 * d.dot(&self.rate.component_mul(&d));
             j += sol.sv[k]
                 .iter()
                 .map(|s| self.box_l1 * s + self.box_l2 * s * s)
