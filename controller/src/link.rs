@@ -46,7 +46,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
 mod sensor;
-pub use sensor::LinkedSensor;
+pub use sensor::{LinkedSensor, MAX_TICKS};
 
 /// splitmix64 (Steele, Lea, Flood 2014): expands a seed into generator state.
 pub fn splitmix64(state: &mut u64) -> u64 {

@@ -1173,7 +1173,7 @@ fn a_crossover_that_does_not_verify_leaves_the_interior_point_as_it_was() {
 #[test]
 fn clarabel_solves_the_input_rate_term_it_documents() {
     let model = Uuv::default();
-    let mut rng = Rng(0x5eed_0f_4a7e);
+    let mut rng = Rng(0x5e_ed0f_4a7e);
     let mut solvers = Solvers::default();
     let (mut worst_u, mut worst_b, mut worst_j) = (0.0_f64, 0.0_f64, 0.0_f64);
     for case in 0..200 {

@@ -25,12 +25,15 @@
 //!   controller gets the newest delivered state, rolled forward over its age (with
 //!   `link.compensateLatency`), or a lost sample. The same code as the scenario
 //!   runner's `run_linked`, so an FMU run and a Rust run agree bit for bit.
-//! - FMU state: parameters, inputs, outputs and a [`ControllerSnapshot`]; on
-//!   restore the controller is rebuilt from the stored parameters and initial
-//!   inputs (planning is deterministic) unless the instance already holds that
-//!   one, and the snapshot is restored into it: the run continues bit for bit.
+//! - FMU state (`snapshot.rs`): parameters, inputs (non-finite ones as set),
+//!   outputs, a [`controller::docking::ControllerSnapshot`] and the link's memory;
+//!   on restore the controller and link are rebuilt from the stored parameters
+//!   and initial inputs (planning is deterministic) unless the instance already
+//!   holds that run, and the memory is checked against them and restored into
+//!   it: the run continues bit for bit. A state that does not fit is refused
+//!   (fmi2Error naming the field).
 
-use controller::docking::{ControllerSnapshot, DockingController};
+use controller::docking::DockingController;
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
@@ -41,6 +44,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 mod params;
+mod snapshot;
 use params::{describe, Params};
 
 pub(crate) use controller::model::STATE_NAMES;
@@ -181,14 +185,6 @@ type MinHorizon = (
     &'static str,
     &'static str,
 );
-
-/// The serialized FMU state.
-#[derive(Serialize, Deserialize)]
-struct Saved {
-    data: Data,
-    controller: Option<ControllerSnapshot>,
-    link: Option<LinkedSensor>,
-}
 
 pub struct Controller {
     data: Data,
@@ -610,50 +606,11 @@ impl Model for Controller {
     }
 
     fn save_state(&self) -> Result<Vec<u8>, String> {
-        fmi2::blob::to_bytes(&Saved {
-            data: self.data.clone(),
-            controller: self.run.as_ref().map(|r| r.ctrl.snapshot()),
-            link: self.run.as_ref().and_then(|r| r.link.clone()),
-        })
+        snapshot::save(self)
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let saved: Saved = fmi2::blob::from_bytes(bytes)?;
-        let run = match (&saved.controller, &saved.data.start) {
-            (Some(snap), Some(start)) => {
-                // Reuse the controller this instance holds if it was built from the
-                // same parameters and initial inputs; otherwise plan afresh.
-                let reuse = self
-                    .run
-                    .take()
-                    .filter(|r| r.params == saved.data.params && r.start == *start);
-                let mut run = match reuse {
-                    Some(r) => r,
-                    None => Run::build(&saved.data.params, start)?,
-                };
-                run.ctrl
-                    .restore(snap)
-                    .map_err(|e| format!("cannot restore the controller: {e}"))?;
-                match (&mut run.link, saved.link) {
-                    (Some(link), Some(mut l)) => {
-                        l.reserve();
-                        *link = l;
-                    }
-                    (None, None) => {}
-                    _ => return Err("FMU state is inconsistent (link without a link parameter set or vice versa)".into()),
-                }
-                Some(run)
-            }
-            (None, None) => None,
-            _ => {
-                return Err(
-                    "FMU state is inconsistent (controller without start or vice versa)".into(),
-                )
-            }
-        };
-        self.data = saved.data;
-        self.run = run;
-        Ok(())
+        snapshot::load(self, bytes)
     }
 }
 

@@ -553,6 +553,13 @@ pub unsafe fn do_step<M: Model>(
                     inst.time
                 ));
             }
+            // The time stays finite, so that every state saved from here restores
+            // (`blob::decode` refuses a non-finite time).
+            if !(t + h).is_finite() {
+                return Err(format!(
+                    "the step from {t} s by {h} s ends beyond the largest finite time"
+                ));
+            }
             let mut log = Log::default();
             let r = inst.model.do_step(t, h, &mut log);
             let status = inst.flush(Func::DoStep, log);

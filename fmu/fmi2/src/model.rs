@@ -90,5 +90,8 @@ pub trait Model: Sized + Send + 'static {
     fn save_state(&self) -> Result<Vec<u8>, String>;
 
     /// Inverse of [`Model::save_state`]; must reject (not panic on) bad bytes.
+    /// The glue's checksum rejects corrupted blobs, not forged ones: check every
+    /// restored value that sizes an allocation, indexes or is counted on against
+    /// what the instance's parameters allow.
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String>;
 }

@@ -165,6 +165,27 @@ impl Func {
     }
 }
 
+/// The states this glue ever puts an instance in: `entry`'s transitions
+/// (Instantiated, InitializationMode, StepComplete, Terminated) and `guarded`'s
+/// error (Terminated) and panic (Fatal). `fmi2DoStep` is synchronous and an error
+/// terminates, so StepInProgress, StepFailed, StepCanceled and Error never occur.
+pub const ENTERED: [FmiState; 5] = [
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    Terminated,
+    Fatal,
+];
+
+impl FmiState {
+    /// Whether a saved FMU state can hold `self`: a state this glue enters and in
+    /// which `fmi2GetFMUstate` is allowed. Restoring any other would put the
+    /// instance where the glue never goes (and whose masks it was not written for).
+    pub fn can_be_saved(self) -> bool {
+        ENTERED.contains(&self) && Func::GetFMUstate.allowed_in(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,5 +264,19 @@ mod tests {
             assert_eq!(FmiState::from_bit(s.bit()), Some(s));
         }
         assert_eq!(FmiState::from_bit(3), None);
+    }
+
+    /// Guards the header check of a serialized state: exactly the states in which
+    /// this glue can have called fmi2GetFMUstate may be restored.
+    #[test]
+    fn only_states_the_glue_saves_in_can_be_restored() {
+        let saved: Vec<FmiState> = FmiState::ALL
+            .into_iter()
+            .filter(|s| s.can_be_saved())
+            .collect();
+        assert_eq!(
+            saved,
+            [Instantiated, InitializationMode, StepComplete, Terminated]
+        );
     }
 }

@@ -440,3 +440,57 @@ fn model_description_is_well_formed_and_consistent() {
     let doc = xml::documentation::<Toy>();
     assert!(doc.contains("<code>gain</code>") && doc.contains("tunable"));
 }
+
+/// Guards the glue half of defect 3: a step that would carry the time past the
+/// largest finite f64 is refused, so that the time a state is saved with is
+/// always finite (and so restorable).
+#[test]
+fn a_step_ending_beyond_the_largest_finite_time_is_refused() {
+    let c = new_toy();
+    unsafe {
+        assert_eq!(
+            e::setup_experiment::<Toy>(c, 0, 0.0, 1e308, 0, 0.0),
+            Status::Ok
+        );
+        assert_eq!(e::enter_initialization_mode::<Toy>(c), Status::Ok);
+        assert_eq!(e::exit_initialization_mode::<Toy>(c), Status::Ok);
+        assert_eq!(e::do_step::<Toy>(c, 1e308, 1e308, 0), Status::Error);
+        let cause = stopped_by(c).unwrap();
+        assert!(cause.contains("largest finite time"), "{cause}");
+        e::free_instance::<Toy>(c);
+    }
+}
+
+/// Guards defect 1 at the glue level: a state whose model holds NaN and -inf
+/// (here an input and the output it produced) restores, bit for bit.
+#[test]
+fn a_state_holding_non_finite_values_restores_bit_for_bit() {
+    let c = toy_in(FmiState::StepComplete);
+    let nan = f64::from_bits(0x7ff8_0000_0000_1234);
+    unsafe {
+        let vr = [0u32, 1];
+        let set = [nan, f64::NEG_INFINITY];
+        assert_eq!(
+            e::set_real::<Toy>(c, vr.as_ptr(), 1, set.as_ptr()),
+            Status::Ok
+        );
+        let inst = crate::instance::instance::<Toy>(c).unwrap();
+        inst.model.y = f64::NEG_INFINITY;
+        let mut fs: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(e::get_fmu_state::<Toy>(c, &mut fs), Status::Ok);
+        assert_eq!(
+            e::set_real::<Toy>(c, vr.as_ptr(), 1, [1.0].as_ptr()),
+            Status::Ok
+        );
+        assert_eq!(e::set_fmu_state::<Toy>(c, fs), Status::Ok);
+        assert_eq!(state(c), FmiState::StepComplete);
+        let mut got = [0.0; 2];
+        assert_eq!(
+            e::get_real::<Toy>(c, vr.as_ptr(), 2, got.as_mut_ptr()),
+            Status::Ok
+        );
+        assert_eq!(got.map(f64::to_bits), set.map(f64::to_bits));
+        assert_eq!(e::free_fmu_state::<Toy>(c, &mut fs), Status::Ok);
+        e::free_instance::<Toy>(c);
+    }
+}

@@ -28,6 +28,15 @@ pub const THRUST: [&str; 6] = [
 pub const PLANT_STATE: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
 /// SPEC §10 variable names, written once for the harness and its tests.
 pub const DIST: [&str; 4] = ["dist.X", "dist.Y", "dist.Z", "dist.N"];
+/// The plant's inputs in order: [`THRUST`], then [`DIST`].
+pub const PLANT_IN: [&str; 10] = [
+    THRUST[0], THRUST[1], THRUST[2], THRUST[3], THRUST[4], THRUST[5], DIST[0], DIST[1], DIST[2],
+    DIST[3],
+];
+/// The plant's initial-state parameters, in [`PLANT_STATE`]'s order.
+pub const PLANT_INIT: [&str; 8] = [
+    "init.x", "init.y", "init.z", "init.psi", "init.u", "init.v", "init.w", "init.r",
+];
 
 pub struct Cosim {
     pub controller: Instance,

@@ -268,6 +268,11 @@ unsafe extern "C" fn record(
     });
 }
 
+/// An FMU state the FMU made (by [`Instance::get_state`] or
+/// [`Instance::deserialize`]): the only kind the safe wrappers hand it back.
+#[derive(Debug, Clone, Copy)]
+pub struct FmuState(fmi2FMUstate);
+
 /// One FMU instance with its own log sink.
 pub struct Instance {
     pub fmu: &'static Fmu,
@@ -424,6 +429,55 @@ impl Instance {
 
     pub fn step(&self, t: f64, h: f64) -> Status {
         unsafe { (self.api().do_step)(self.c, t, h, FMI2_TRUE) }
+    }
+
+    /// `fmi2GetFMUstate` into a new state (asserted to succeed).
+    pub fn get_state(&self) -> FmuState {
+        let mut s: fmi2FMUstate = std::ptr::null_mut();
+        let st = unsafe { (self.api().get_fmu_state)(self.c, &mut s) };
+        assert_eq!(st, Status::Ok, "{:?}", self.take_log());
+        FmuState(s)
+    }
+
+    pub fn set_state(&self, s: FmuState) -> Status {
+        unsafe { (self.api().set_fmu_state)(self.c, s.0) }
+    }
+
+    pub fn free_state(&self, s: FmuState) {
+        let mut p = s.0;
+        let st = unsafe { (self.api().free_fmu_state)(self.c, &mut p) };
+        assert_eq!(st, Status::Ok);
+    }
+
+    /// The serialized form of `s` (asserted to succeed).
+    pub fn serialize(&self, s: FmuState) -> Vec<u8> {
+        let a = self.api();
+        let mut size = 0usize;
+        let st = unsafe { (a.serialized_fmu_state_size)(self.c, s.0, &mut size) };
+        assert_eq!(st, Status::Ok);
+        let mut blob = vec![0u8; size];
+        let p = blob.as_mut_ptr() as *mut c_char;
+        let st = unsafe { (a.serialize_fmu_state)(self.c, s.0, p, size) };
+        assert_eq!(st, Status::Ok);
+        blob
+    }
+
+    /// `fmi2DeSerializeFMUstate` of `blob` into a new state (`None` if refused).
+    pub fn deserialize(&self, blob: &[u8]) -> (Status, Option<FmuState>) {
+        let mut s: fmi2FMUstate = std::ptr::null_mut();
+        let p = blob.as_ptr() as *const c_char;
+        let st = unsafe { (self.api().deserialize_fmu_state)(self.c, p, blob.len(), &mut s) };
+        (st, (!s.is_null()).then_some(FmuState(s)))
+    }
+
+    /// Deserializes `blob`, sets it as this instance's state and frees the copy,
+    /// asserting that each call succeeds.
+    pub fn restore(&self, blob: &[u8]) {
+        let (st, s) = self.deserialize(blob);
+        assert_eq!(st, Status::Ok, "{:?}", self.take_log());
+        let s = s.expect("fmi2DeSerializeFMUstate OK but no state");
+        assert_eq!(self.set_state(s), Status::Ok, "{:?}", self.take_log());
+        self.free_state(s);
     }
 }
 

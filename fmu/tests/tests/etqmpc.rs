@@ -6,10 +6,9 @@ use controller::docking::{ControllerKind, DockingController};
 use controller::scenario::{Run, Scenario};
 use controller::{State, Thrust, Uuv};
 use fmi2::types::*;
-use fmu_tests::cosim::{HOV, PLANT_STATE, THRUST, UUV};
+use fmu_tests::cosim::{HOV, PLANT_IN, PLANT_INIT, PLANT_STATE, THRUST, UUV};
 use fmu_tests::{Fmu, Instance};
 use std::f64::consts::PI;
-use std::ffi::c_char;
 
 const REALS_OUT: [&str; 18] = [
     "thrust[1]",
@@ -36,21 +35,6 @@ const COUNTERS: [&str; 4] = [
     "transmissions",
     "solverFailures",
     "rejectedSamples",
-];
-const PLANT_INIT: [&str; 8] = [
-    "init.x", "init.y", "init.z", "init.psi", "init.u", "init.v", "init.w", "init.r",
-];
-const PLANT_IN: [&str; 10] = [
-    "thrust[1]",
-    "thrust[2]",
-    "thrust[3]",
-    "thrust[4]",
-    "thrust[5]",
-    "thrust[6]",
-    "dist.X",
-    "dist.Y",
-    "dist.Z",
-    "dist.N",
 ];
 
 fn hov_at(s: &Scenario, t: f64) -> [f64; 6] {
@@ -297,45 +281,14 @@ fn bad_value_references_fail() {
     );
 }
 
-unsafe fn serialize(c: &Instance, s: fmi2FMUstate) -> Vec<c_char> {
-    let a = c.api();
-    let mut size = 0usize;
-    assert_eq!(
-        unsafe { (a.serialized_fmu_state_size)(c.c, s, &mut size) },
-        Status::Ok
-    );
-    let mut blob = vec![0 as c_char; size];
-    assert_eq!(
-        unsafe { (a.serialize_fmu_state)(c.c, s, blob.as_mut_ptr(), size) },
-        Status::Ok
-    );
-    blob
-}
-
-/// Deserialize `blob` into `t`, set it as `t`'s state and free the copy.
-fn restore(t: &Instance, blob: &[c_char]) {
-    let a = t.api();
-    let mut st: fmi2FMUstate = std::ptr::null_mut();
-    unsafe {
-        assert_eq!(
-            (a.deserialize_fmu_state)(t.c, blob.as_ptr(), blob.len(), &mut st),
-            Status::Ok
-        );
-        assert_eq!((a.set_fmu_state)(t.c, st), Status::Ok, "{:?}", t.take_log());
-        assert_eq!((a.free_fmu_state)(t.c, &mut st), Status::Ok);
-    }
-}
-
 #[test]
 fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
     let s = Scenario::case(2).unwrap();
     let c = controller("state", &s);
-    let a = *c.api();
     let mut lp = Loop::new(2);
     lp.run(&c, 80);
     let (x80, k80) = (lp.x, lp.k);
-    let mut st: fmi2FMUstate = std::ptr::null_mut();
-    unsafe { assert_eq!((a.get_fmu_state)(c.c, &mut st), Status::Ok) };
+    let st = c.get_state();
     let first = lp.run(&c, 120);
     let resume = |c: &Instance| {
         let mut lp = Loop::new(2);
@@ -343,10 +296,10 @@ fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
         lp.k = k80;
         lp.run(c, 120)
     };
-    unsafe { assert_eq!((a.set_fmu_state)(c.c, st), Status::Ok) };
+    assert_eq!(c.set_state(st), Status::Ok);
     assert_eq!(resume(&c), first, "set FMU state, same instance");
 
-    let blob = unsafe { serialize(&c, st) };
+    let blob = c.serialize(st);
     // Into an instance initialized from other inputs (the controller is re-planned
     // from the stored ones), one initialized alike, and one never initialized.
     let mut other = s.uuv0;
@@ -357,18 +310,14 @@ fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
         Instance::new(Fmu::controller(), "state-fresh"),
     ];
     for t in &targets {
-        restore(t, &blob);
+        t.restore(&blob);
         assert_eq!(resume(t), first, "deserialized into {:?}", t.c);
     }
     // A truncated blob is refused.
-    let mut st3: fmi2FMUstate = std::ptr::null_mut();
-    unsafe {
-        assert_eq!(
-            (a.deserialize_fmu_state)(c.c, blob.as_ptr(), blob.len() - 3, &mut st3),
-            Status::Error
-        );
-        assert_eq!((a.free_fmu_state)(c.c, &mut st), Status::Ok);
-    }
+    let (refused, st3) = c.deserialize(&blob[..blob.len() - 3]);
+    assert_eq!(refused, Status::Error);
+    assert!(st3.is_none());
+    c.free_state(st);
 }
 
 #[test]
@@ -516,7 +465,15 @@ fn parameter_equals_the_scenario_runners(
     assert!(du <= 1e-12, "{name}: thrust differs by {du:e}");
     let (_, n) = c.get_int(&["solves"]);
     assert_eq!(n[0] as u64, reference.metrics.solves);
-    assert_ne!(reference.metrics.solves, default.metrics.solves, "{name}");
+    // The setting moves the run (else the comparison shows nothing): its thrust,
+    // not its solve count, which can coincide (first-QP Newton at every N: 740
+    // solves either way since the plan's age counts the local law's ticks).
+    let moved = default
+        .log
+        .iter()
+        .zip(&reference.log)
+        .any(|(a, b)| a.thrust != b.thrust);
+    assert!(moved, "{name}: the setting does not change the run");
 }
 
 #[test]
@@ -584,17 +541,15 @@ fn fmu_state_with_a_link_reproduces_bit_for_bit() {
     lossy_link(&mut s);
     let (c, st) = try_controller("link-state", &s, &s.uuv0, set_lossy_link);
     assert_eq!(st, Status::Ok);
-    let a = *c.api();
     let mut lp = Loop::new(2);
     lp.run(&c, 150);
     let (x, k) = (lp.x, lp.k);
-    let mut fs: fmi2FMUstate = std::ptr::null_mut();
-    unsafe { assert_eq!((a.get_fmu_state)(c.c, &mut fs), Status::Ok) };
+    let fs = c.get_state();
     let first = lp.run(&c, 150);
-    let blob = unsafe { serialize(&c, fs) };
+    let blob = c.serialize(fs);
     let fresh = Instance::new(Fmu::controller(), "link-state-fresh");
-    restore(&fresh, &blob);
-    unsafe { assert_eq!((a.free_fmu_state)(c.c, &mut fs), Status::Ok) };
+    fresh.restore(&blob);
+    c.free_state(fs);
     let mut lp2 = Loop::new(2);
     lp2.x = x;
     lp2.k = k;

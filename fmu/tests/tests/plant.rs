@@ -4,26 +4,11 @@
 use controller::frames::ned_to_body;
 use controller::{State, Thrust, Uuv, Wrench};
 use fmi2::types::*;
+use fmu_tests::cosim::{PLANT_IN as INPUTS, PLANT_INIT as INIT, PLANT_STATE as STATE};
 use fmu_tests::{Fmu, Instance};
 use nalgebra::Vector3;
 use std::ffi::{c_char, CString};
 
-const STATE: [&str; 8] = ["x", "y", "z", "psi", "u", "v", "w", "r"];
-const INPUTS: [&str; 10] = [
-    "thrust[1]",
-    "thrust[2]",
-    "thrust[3]",
-    "thrust[4]",
-    "thrust[5]",
-    "thrust[6]",
-    "dist.X",
-    "dist.Y",
-    "dist.Z",
-    "dist.N",
-];
-const INIT: [&str; 8] = [
-    "init.x", "init.y", "init.z", "init.psi", "init.u", "init.v", "init.w", "init.r",
-];
 const X0: [f64; 8] = [1.0, -2.0, 0.5, 0.3, 0.2, 0.0, -0.1, 0.05];
 const DIST: [f64; 4] = [100.0, 100.0, 100.0, 0.0]; // SPEC §9 Case II
 
@@ -459,21 +444,20 @@ fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
         }
         assert!(!inst.take_log().is_empty());
     }
-    // A corrupted payload with an intact header is rejected by the model.
+    // A corrupted payload with an intact header is refused by its checksum.
     let mut corrupt = blob.clone();
     let last = corrupt.len() - 2;
-    corrupt[last] = b'#' as c_char;
+    corrupt[last] ^= 0x20;
     let inst = initialized("state-corrupt");
     let mut s4: fmi2FMUstate = std::ptr::null_mut();
     unsafe {
         assert_eq!(
             (a.deserialize_fmu_state)(inst.c, corrupt.as_ptr(), size, &mut s4),
-            Status::Ok
+            Status::Error
         );
-        assert_eq!((a.set_fmu_state)(inst.c, s4), Status::Error);
-        assert!(inst.take_log()[0].message.contains("deserialize"));
-        assert_eq!((a.free_fmu_state)(inst.c, &mut s4), Status::Ok);
+        assert!(s4.is_null());
     }
+    assert!(inst.take_log()[0].message.contains("checksum"));
 }
 
 #[test]

@@ -188,6 +188,9 @@ impl Model for Plant {
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        // Nothing restored sizes an allocation or indexes: `maxSubstep` only sets
+        // the sub-step count, which `do_step` bounds; non-finite inputs are kept
+        // as set (fmi2GetReal returns them) and refused by the next step.
         self.data = fmi2::blob::from_bytes(bytes)?;
         Ok(())
     }

@@ -113,7 +113,8 @@ fn callbacks(sink: &Sink) -> CallbackFunctions {
 }
 
 /// What the fuzzer believes an instance is in: FMI state and time, or `None`
-/// once a bit-flipped state was restored into it (until the next Reset).
+/// once a state it cannot predict was restored into it (until the next Reset;
+/// nothing does so now that the glue's checksum refuses every bit-flipped blob).
 type Shadow = Option<(FmiState, f64)>;
 
 struct SavedState {

@@ -53,7 +53,7 @@ impl Fuzzer {
                 1e300,
             ])
         };
-        let bad = !(h.is_finite() && h > 0.0 && t.is_finite())
+        let bad = !(h.is_finite() && h > 0.0 && t.is_finite() && (t + h).is_finite())
             || (t - t_known).abs() > 1e-9 * t_known.abs().max(1.0);
         let nsp = self.rng.pick(&[0, 1]);
         let st = unsafe { (api.do_step)(c, t, h, nsp) };
@@ -147,16 +147,14 @@ impl Fuzzer {
         let fmu = self.insts[i].fmu;
         let (c, api) = (self.insts[i].c, *self.api(i));
         let header = fmi2_blob_header();
-        // The blob and what the FMU must answer: Some(shadow) = accept, None =
-        // refuse; `unknown` = a payload bit flip that may or may not be accepted.
-        let (bytes, accept, mut unknown) = if self.blobs.is_empty() || self.rng.chance(0.1) {
+        // The blob and what the FMU must answer: Some(shadow) = accept, None = refuse.
+        let (bytes, accept) = if self.blobs.is_empty() || self.rng.chance(0.1) {
             let n = self.rng.pick(&[0, 1, 8, header, header + 40]);
             (
                 (0..n)
                     .map(|_| self.rng.next_u64() as u8)
                     .collect::<Vec<_>>(),
                 None,
-                false,
             )
         } else {
             let b = &self.blobs[self.rng.below(self.blobs.len())];
@@ -164,25 +162,26 @@ impl Fuzzer {
             let own = b.fmu == fmu;
             let shadow = b.shadow;
             match self.rng.below(6) {
-                0 | 1 => (bytes, own.then_some(shadow), false),
+                0 | 1 => (bytes, own.then_some(shadow)),
                 2 => {
                     bytes.truncate(self.rng.below(bytes.len()));
-                    (bytes, None, false)
+                    (bytes, None)
                 }
                 3 => {
                     bytes.extend_from_slice(&[0, 1, 2][..1 + self.rng.below(3)]);
-                    (bytes, None, false)
+                    (bytes, None)
                 }
                 4 => {
-                    // A header bit other than the time's: never accepted.
-                    let k = self.rng.below(header - 8);
+                    // A header bit: refused by the header's checks or its checksum.
+                    let k = self.rng.below(header);
                     bytes[k] ^= 1 << self.rng.below(8);
-                    (bytes, None, false)
+                    (bytes, None)
                 }
                 _ => {
-                    let k = header - 8 + self.rng.below(bytes.len() - header + 8);
+                    // A payload bit: the checksum refuses every one.
+                    let k = header + self.rng.below(bytes.len() - header);
                     bytes[k] ^= 1 << self.rng.below(8);
-                    (bytes, None, own)
+                    (bytes, None)
                 }
             }
         };
@@ -202,14 +201,13 @@ impl Fuzzer {
             bytes.as_ptr() as *const c_char
         };
         let st = unsafe { (api.deserialize_fmu_state)(c, p, bytes.len(), &mut slot) };
-        let must = match (&accept, unknown) {
-            (_, true) => Must::Any,
-            (Some(_), _) => Must::Ok,
-            (None, _) => Must::Error,
+        let must = if accept.is_some() {
+            Must::Ok
+        } else {
+            Must::Error
         };
         let ok = self.check(i, Func::DeSerializeFMUstate, st, must)?;
-        unknown |= accept.is_none();
-        let shadow = if unknown { None } else { accept.flatten() };
+        let shadow = accept.flatten();
         if ok {
             if overwrite {
                 self.insts[i].states[k].shadow = shadow;
