@@ -14,7 +14,7 @@ def _snippets():
     return re.findall(r"```python\n(.*?)```", section("Import the FMU"), flags=re.S)
 
 
-@pytest.mark.parametrize("index, expected", [(0, "[751]"), (1, "[1668]"), (2, "1672"), (3, "[1672, 1668, 1672]")])
+@pytest.mark.parametrize("index, expected", [(0, "[740]"), (1, "[1666]"), (2, "1662"), (3, "[1662, 1666, 1662]")])
 def test_readme_snippet_runs(index, expected):
     fmu_path("etqmpc"), fmu_path("uuv_plant")  # libcosim would crash on a missing file
     code = _snippets()[index]

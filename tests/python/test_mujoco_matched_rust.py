@@ -62,22 +62,26 @@ def fine(rust_run):
     return differences(0.002, *rust_run)
 
 
-# Max position (m) and heading (deg) difference at timestep 0.01 s. Case I: the issue's
-# bounds (observed 0.44 cm, 0.81 deg on this build's thrust; 0.24 cm, 0.55 deg on the thrust
-# before the QP crossover moved the run); a 10 % error in one added mass or damping
-# coefficient moves 1 s of this saturated sequence by centimetres and degrees. Case II:
-# tight enough for the current force (observed 0.27 cm, 0.50 deg; measured with the
-# plant's force changed: 10 % more along X gives 1.7 cm, 4.2 deg, one axis's sign flipped
-# or no force at all 20-32 cm, 28-54 deg).
-BOUNDS = {1: (0.15, 3.0), 2: (0.01, 2.0)}
+# Per case: the MuJoCo timestep checked, and the bounds on the max position (m) and heading
+# (deg) difference there. Case I at 0.01 s: the issue's bounds (observed 0.44 cm, 0.81 deg on
+# this build's thrust; 0.24 cm, 0.55 deg on the thrust before the QP crossover moved the run);
+# a 10 % error in one added mass or damping coefficient moves 1 s of this saturated sequence by
+# centimetres and degrees. Case II checks the current force, at 0.002 s, where the integrators'
+# difference is 5x smaller and a force error is not: observed 0.18 cm, 0.49 deg (0.87 cm,
+# 2.25 deg at 0.01 s); with the plant's force 10 % larger along X 1.70 cm, 4.09 deg (1.71 cm,
+# 5.90 deg at 0.01 s), one axis's sign flipped or no force at all 20-32 cm, 28-54 deg. Before
+# the plan's age counted the local law's ticks, the Case II thrust gave 0.27 cm, 0.50 deg at
+# 0.01 s and the check ran there with 1 cm / 2 deg: the new sequence's 2.25 deg showed that
+# bound to sit on the integrators' difference, not above it.
+BOUNDS = {1: (0.01, 0.15, 3.0), 2: (0.002, 0.006, 1.5)}
 
 
-def test_matched_follows_the_rust_model_at_dt_0_01(coarse, rust_run):
+def test_matched_follows_the_rust_model(coarse, fine, rust_run):
     case = rust_run[0]
-    pos, psi = coarse
-    print(f"Case {case}, matched (timestep 0.01 s) vs Rust RK4: max position difference {100 * pos:.2f} cm, "
+    timestep, pos_bound, psi_bound = BOUNDS[case]
+    pos, psi = coarse if timestep == 0.01 else fine
+    print(f"Case {case}, matched (timestep {timestep} s) vs Rust RK4: max position difference {100 * pos:.2f} cm, "
           f"heading {psi:.3f} deg")
-    pos_bound, psi_bound = BOUNDS[case]
     assert pos < pos_bound and psi < psi_bound
 
 
