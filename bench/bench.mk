@@ -19,7 +19,7 @@ BENCH_TARGET ?= target/bench-build
 BENCH_CARGO = RUSTFLAGS="$(BENCH_RUSTFLAGS)" CARGO_TARGET_DIR=$(BENCH_TARGET) $(CARGO)
 BENCH_ACADOS_PKG = $(BENCH_DIR)/.venv-acados/lib/python3.12/site-packages/acados
 
-.PHONY: bench bench-venvs bench-inner bench-test
+.PHONY: bench bench-venvs bench-inner bench-test bench-acados-sweep
 
 $(BENCH_DIR)/.venv-casadi/.installed: $(BENCH_DIR)/requirements-casadi.txt
 	$(BENCH_PY311) -m venv $(BENCH_DIR)/.venv-casadi
@@ -58,3 +58,12 @@ bench: bench-venvs
 bench-test: $(BENCH_DIR)/.venv-casadi/.installed
 	$(CARGO) build --release -p etqmpc-bench
 	$(BENCH_DIR)/.venv-casadi/bin/python -m pytest -q $(BENCH_DIR)/test_problem.py
+
+# The sweep of acados' speed settings (HPIPM mode, QP warm starts, partial condensing,
+# qpOASES) on the bench's replay at N = 5 and 100 that chose peer_acados.TUNED
+# (15-45 min here). Results: $(BENCH_OUT)/acados_sweep/sweep.json.
+bench-acados-sweep: $(BENCH_DIR)/.venv-acados/.installed
+	$(CARGO) build --release -p etqmpc-bench
+	ACADOS_SOURCE_DIR=$(abspath $(BENCH_DIR)/.acados-root) LD_LIBRARY_PATH=$(abspath $(BENCH_DIR)/.acados-root/lib) \
+	  $(BENCH_DIR)/.venv-acados/bin/python $(BENCH_DIR)/acados_settings_sweep.py \
+	  --bin target/release/etqmpc-bench --out $(BENCH_OUT)/acados_sweep

@@ -7,8 +7,10 @@ one run on one machine, interleaved.
    reference). Every tool solves exactly these problems in this order, each
    warm-started from its own previous solution shifted by one tick.
 2. Three solver processes speak the JSON-lines protocol of `worker.py`: ours (Rust),
-   CasADi (Python 3.11) and acados (Python 3.12). For each N the solves go in
-   blocks; in every block each tool/mode runs the same solves, in a rotated order.
+   CasADi (Python 3.11) and acados (Python 3.12; each mode in two configurations, its
+   defaults and "tuned", `peer_acados.TUNED`, chosen by bench/acados_settings_sweep.py).
+   For each N the solves go in blocks; in every block each tool/mode runs the same
+   solves, in a rotated order.
 3. Each tool's timer: ours a Rust Instant around `Nmpc::solve`, CasADi
    `t_wall_total`, acados `time_tot`. The first WARMUP solves are not counted.
 4. Accuracy per solve against the reference: `max |u0 - u0_ref| / Umax` and the
@@ -19,9 +21,13 @@ one run on one machine, interleaved.
    the machine's load cancels; `paired_growth`).
 6. Closed loop, Case I: three rounds, each running ours (the default and, right
    before or after it, the other `nmpc.qp_active_set`), the portable build and
-   acados RTI (exact feedback, and replayed on our quantized states) once, in a
-   rotated order; every figure is the median over the rounds, and the two
-   `qp_active_set` values are also compared per round (paired).
+   acados RTI (default and tuned; exact feedback, and replayed on our quantized
+   states) once, in a rotated order; every figure is the median over the rounds, and
+   the two `qp_active_set` values are also compared per round (paired). Every tool's
+   closed-loop figure is the calling thread's CPU time (CLOCK_THREAD_CPUTIME_ID): ours
+   around each controller tick, acados' around each tick's C solve call; acados' own
+   `time_tot` (a wall clock, which also counts the time other processes held the core)
+   is kept as a second figure (`closed_loop_acados_time_tot_s_per_sim_s`).
 
 Ours is built for the instruction set acados' BLASFEO in the wheel is built for
 (HASWELL: AVX2, FMA) where this CPU has it (`bench.mk`, BENCH_RUSTFLAGS); the
@@ -46,16 +52,21 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import ocp as O  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-# CasADi sqpmethod + qrqp takes 0.4 s per solve at N = 50 and 4 s at N = 100 (measured
-# here): 220 solves would take 15 min alone. At those horizons it runs the first
-# SLOW_SOLVES solves only (the summary's "solves" says how many were counted).
-SLOW = {"casadi_sqp": 50}
+# A tool too slow for the whole replay at long horizons runs the first SLOW_SOLVES solves
+# only from the horizon given here (the summary's "solves" says how many were counted).
+# CasADi sqpmethod + qrqp was (0.4 s per solve at N = 50, 4 s at N = 100) while its NLP
+# shared one velocity slack over the whole horizon, which couples every stage in qrqp's
+# sparse QR; with one slack per velocity row and stage, as ours, it takes 6 / 15 ms there
+# (measured here), so it runs the whole replay.
+SLOW = {}
 SLOW_SOLVES = 60
 TOOLS = [  # (summary key, process, mode)
     ("ours_sqp", "ours", "sqp"),
     ("ours_rti", "ours", "rti"),
     ("acados_sqp", "acados", "sqp"),
     ("acados_rti", "acados", "rti"),
+    ("acados_sqp_tuned", "acados", "sqp_tuned"),
+    ("acados_rti_tuned", "acados", "rti_tuned"),
     ("casadi_sqp", "casadi", "sqp"),
     ("casadi_ipopt", "casadi", "ipopt"),
 ]
@@ -243,9 +254,9 @@ def run(args):
     # Every closed-loop figure is the median of `reps` runs, and the runs are
     # interleaved: each round runs ours (default and portable builds, and with
     # the other value of `nmpc.qp_active_set`, the active-set Newton for the QPs
-    # after the first of a solve) and acados (exact feedback and the quantized
-    # replay) once, in a rotated order, so that a change of the machine's load
-    # during the bench moves every figure of a round alike.
+    # after the first of a solve) and acados (default and tuned RTI; exact feedback
+    # and the quantized replay) once, in a rotated order, so that a change of the
+    # machine's load during the bench moves every figure of a round alike.
     reps = 1 if args.quick else 3
 
     def closed_loop(binary, extra=()):
@@ -260,14 +271,15 @@ def run(args):
     other_as = not first["nmpc_settings"].get("qp_active_set", False)
     flag = ["--qp-active-set", str(other_as).lower()]
     ocp_cl = dict(first["ocp"], n=first["horizon"], duration=first["duration"])
-    acados_requests = {
-        "exact": {"op": "closed_loop", "ocp": ocp_cl, "refs": first["refs"], "x0": first["uuv0"]},
+    acados_requests = {}
+    for variant, mode in (("", "rti"), ("_tuned", "rti_tuned")):
+        acados_requests[f"exact{variant}"] = {"op": "closed_loop", "mode": mode, "ocp": ocp_cl,
+                                              "refs": first["refs"], "x0": first["uuv0"]}
         # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
-        "quantized": {"op": "replay_states", "ocp": ocp_cl, "refs": first["refs"],
-                      "states": first["quantized_states"]},
-    }
+        acados_requests[f"quantized{variant}"] = {"op": "replay_states", "mode": mode, "ocp": ocp_cl,
+                                                  "refs": first["refs"], "states": first["quantized_states"]}
     runs_of = {"ours": [first["runs"]], "other": [], "portable": [],
-               "acados_exact": [], "acados_quantized": []}
+               **{f"acados_{k}": [] for k in acados_requests}}
 
     def ours_pair(r):
         # The default and the other `qp_active_set` back to back (alternating
@@ -277,9 +289,10 @@ def run(args):
             if not (r == 0 and key == "ours"):
                 runs_of[key].append(closed_loop(args.bin, extra)["runs"])
 
-    jobs = [ours_pair,
-            lambda r: runs_of["acados_exact"].append(procs["acados"].ask(acados_requests["exact"])),
-            lambda r: runs_of["acados_quantized"].append(procs["acados"].ask(acados_requests["quantized"]))]
+    def acados_job(k):
+        return lambda r: runs_of[f"acados_{k}"].append(procs["acados"].ask(acados_requests[k]))
+
+    jobs = [ours_pair, *(acados_job(k) for k in acados_requests)]
     if args.bin_portable:
         jobs.append(lambda r: runs_of["portable"].append(closed_loop(args.bin_portable)["runs"]))
     for r in range(reps):
@@ -289,8 +302,17 @@ def run(args):
     duration = first["duration"]
     runs = merge_closed_loop_runs(runs_of["ours"], duration)
     portable = merge_closed_loop_runs(runs_of["portable"], duration) if args.bin_portable else None
-    ac = median_run(runs_of["acados_exact"], "solver_cpu_s_per_sim_s")
-    acq = median_run(runs_of["acados_quantized"], "solver_cpu_s_per_sim_s")
+    # acados' rows: the run with the median thread CPU time (the like-for-like clock),
+    # and the median of the runs' `time_tot` sums beside it.
+    acados_rows = {}
+    for key, req in (("acados_rti_every_step", "exact"), ("acados_rti_on_quantized_states", "quantized"),
+                     ("acados_rti_tuned_every_step", "exact_tuned"),
+                     ("acados_rti_tuned_on_quantized_states", "quantized_tuned")):
+        runs_k = runs_of[f"acados_{req}"]
+        row = median_run(runs_k, "solver_cpu_s_per_sim_s")
+        row["time_tot_s_per_sim_s_runs"] = [r["time_tot_s_per_sim_s"] for r in runs_k]
+        row["time_tot_s_per_sim_s"] = float(np.median(row["time_tot_s_per_sim_s_runs"]))
+        acados_rows[key] = row
     # The p99 target at N = 100 with the constraints the closed loop activates
     # (the replay above activates none): Case I run at N = 100, wall time per
     # solve; one run each, the two settings back to back.
@@ -323,7 +345,7 @@ def run(args):
         rows.update({f"{k}_portable": portable[k] for k in ("etqmpc", "mpc")})
     closed = {k: r["controller_cpu_s_per_sim_s"] for k, r in rows.items()}
     closed_runs = {k: r["controller_cpu_s_per_sim_s_runs"] for k, r in rows.items()}
-    for k, r in (("acados_rti_every_step", ac), ("acados_rti_on_quantized_states", acq)):
+    for k, r in acados_rows.items():
         closed[k] = r["solver_cpu_s_per_sim_s"]
         closed_runs[k] = r["solver_cpu_s_per_sim_s_runs"]
     inner = None
@@ -334,13 +356,19 @@ def run(args):
         "solve_time_us": results,
         "closed_loop_cpu_s_per_sim_s": closed,
         "closed_loop_cpu_s_per_sim_s_runs": closed_runs,
+        "closed_loop_clock": "thread CPU time (CLOCK_THREAD_CPUTIME_ID): ours around each controller "
+                             "tick, acados around each tick's acados_solve call",
+        # acados' own time_tot (wall clock inside acados_solve), summed per simulated second.
+        "closed_loop_acados_time_tot_s_per_sim_s": {k: r["time_tot_s_per_sim_s"]
+                                                    for k, r in acados_rows.items()},
+        "closed_loop_acados_time_tot_s_per_sim_s_runs": {k: r["time_tot_s_per_sim_s_runs"]
+                                                         for k, r in acados_rows.items()},
         "closed_loop_horizon": first["horizon"],
         "closed_loop_n100": long_horizon,
         "closed_loop_other_qp_active_set": other_active_set,
         "closed_loop_other_first_qp_active_set": first_active_set,
-        "closed_loop_detail": {"ours": runs, "ours_portable": portable,
-                               "acados_rti_every_step": ac,
-                               "acados_rti_on_quantized_states": acq},
+        "closed_loop_detail": {"ours": runs, "ours_portable": portable, **acados_rows},
+        "acados_tuned_settings": procs["acados"].ready.get("tuned_settings"),
         "ours_rustflags": args.rustflags,
         "inner_us": inner,
         "growth_paired": growth,
@@ -406,22 +434,22 @@ def print_table(s, horizons):
     r = s["solve_time_us"]
     print("\nPer solve (us; median / p99; iterations median; u0_err = max |u0-u0_ref|/Umax;"
           " cost = max rel. cost error)")
-    hdr = f"{'tool':14}" + "".join(f"{'N=' + str(n):>34}" for n in horizons)
+    hdr = f"{'tool':17}" + "".join(f"{'N=' + str(n):>34}" for n in horizons)
     print(hdr)
     for key, _, _ in TOOLS:
-        row = f"{key:14}"
+        row = f"{key:17}"
         for n in horizons:
             d = r[key][str(n)]
             row += f"{d['median']:>9.0f}/{d['p99']:>7.0f} it{d['iterations']:>4.1f} " \
                    f"u{d['u0_err']:>7.1e} c{d['cost_rel_err']:.0e}"
         print(row)
     print("\nRatios of medians (ours / peer)")
-    for ours, peers in (("ours_sqp", ["acados_sqp", "casadi_sqp", "casadi_ipopt"]),
-                        ("ours_rti", ["acados_rti"])):
+    for ours, peers in (("ours_sqp", ["acados_sqp", "acados_sqp_tuned", "casadi_sqp", "casadi_ipopt"]),
+                        ("ours_rti", ["acados_rti", "acados_rti_tuned"])):
         for p in peers:
             print(f"{ours + ' / ' + p:28}" + "".join(
                 f"{r[ours][str(n)]['median'] / r[p][str(n)]['median']:>9.2f}" for n in horizons))
-    for key in ("ours_sqp", "ours_rti", "acados_sqp", "acados_rti"):
+    for key in ("ours_sqp", "ours_rti", "acados_sqp", "acados_rti", "acados_sqp_tuned", "acados_rti_tuned"):
         a, b = r[key][str(horizons[0])]["median"], r[key][str(horizons[-1])]["median"]
         print(f"{key}: N={horizons[-1]} / N={horizons[0]} median = {b / a:.1f}x (the table's, unpaired)")
     g = s.get("growth_paired")
@@ -433,18 +461,26 @@ def print_table(s, horizons):
                   f"({min(d['ratio_passes']):.1f}-{max(d['ratio_passes']):.1f}; "
                   f"{d['median_us'][str(g['long'])]:.0f} / {d['median_us'][str(g['short'])]:.1f} us)")
     c = s["closed_loop_cpu_s_per_sim_s"]
-    print("\nClosed loop, Case I: controller CPU s per simulated s (median of interleaved runs; their range)")
+    tt = s.get("closed_loop_acados_time_tot_s_per_sim_s", {})
+    print("\nClosed loop, Case I: controller CPU s per simulated s, thread CPU time for every tool"
+          " (median of interleaved runs; their range; acados: also its own time_tot, wall)")
     for k, v in c.items():
         spread = s.get("closed_loop_cpu_s_per_sim_s_runs", {}).get(k)
         rng = f"  ({min(spread):.4f}-{max(spread):.4f})" if spread and len(spread) > 1 else ""
-        print(f"  {k:30} {v:.4f}{rng}")
-    print(f"  etqmpc / acados_rti_every_step = {c['etqmpc'] / c['acados_rti_every_step']:.2f}"
-          f" (ours built with RUSTFLAGS '{s.get('ours_rustflags') or ''}')")
-    q = s["closed_loop_detail"]["acados_rti_on_quantized_states"]
-    print(f"  etqmpc / acados_rti_on_quantized_states = "
-          f"{c['etqmpc'] / c['acados_rti_on_quantized_states']:.2f} (acados: median "
-          f"{q['solve_time_us_median']:.0f} us, {q['qp_iterations_mean']:.1f} QP iterations per tick;"
-          f" exact feedback: {s['closed_loop_detail']['acados_rti_every_step']['solve_time_us_median']:.0f} us)")
+        extra = f"   time_tot {tt[k]:.4f}" if k in tt else ""
+        print(f"  {k:36} {v:.4f}{rng}{extra}")
+    d = s["closed_loop_detail"]
+    for variant in ("", "_tuned"):
+        ex, q = d[f"acados_rti{variant}_every_step"], d[f"acados_rti{variant}_on_quantized_states"]
+        print(f"  etqmpc / acados_rti{variant}_every_step = {c['etqmpc'] / c[f'acados_rti{variant}_every_step']:.2f}"
+              f" (time_tot: {c['etqmpc'] / tt[f'acados_rti{variant}_every_step']:.2f}; ours built with"
+              f" RUSTFLAGS '{s.get('ours_rustflags') or ''}')")
+        print(f"  etqmpc / acados_rti{variant}_on_quantized_states = "
+              f"{c['etqmpc'] / c[f'acados_rti{variant}_on_quantized_states']:.2f}"
+              f" (time_tot: {c['etqmpc'] / tt[f'acados_rti{variant}_on_quantized_states']:.2f}; acados per tick:"
+              f" thread CPU median {q['solve_thread_cpu_us_median']:.0f} us, time_tot median"
+              f" {q['solve_time_us_median']:.0f} us, {q['qp_iterations_mean']:.1f} QP iterations;"
+              f" exact feedback: {ex['solve_thread_cpu_us_median']:.0f} / {ex['solve_time_us_median']:.0f} us)")
     if "etqmpc_portable" in c:
         print(f"  etqmpc_portable / acados_rti_every_step = "
               f"{c['etqmpc_portable'] / c['acados_rti_every_step']:.2f} (default build)")

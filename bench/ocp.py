@@ -63,8 +63,10 @@ def stage_weights(ocp):
 
 
 def softened_cost(ocp, n, xs, us, refs, s_term, s_box):
-    """Our softened objective for symbolic states/thrusts and explicit slacks:
-    `sum dt (e'Qe + U'RU) + e_N'Pe_N + l1 s + l2 s^2` for both slacks."""
+    """Our softened objective (`Nmpc::cost`, controller/src/nmpc/sqp.rs) for symbolic
+    states/thrusts and explicit slacks: `sum_k dt (e'Qe + U'RU) + e_N'Pe_N`, the terminal
+    slack priced `l1 s + l2 s^2`, and one slack per velocity row c and stage k = 1..N
+    (`s_box`, 4 x N, column k-1), each priced `l1 s + l2 s^2` (our QP's softening)."""
     q, r, p = stage_weights(ocp)
     dt = ocp["dt"]
     j = 0
@@ -74,7 +76,8 @@ def softened_cost(ocp, n, xs, us, refs, s_term, s_box):
     e = refs[:, n] - xs[:, n]
     j += ca.dot(p * e, e)
     j += ocp["terminal_slack_linear"] * s_term + ocp["terminal_slack_quadratic"] * s_term**2
-    j += ocp["box_slack_linear"] * s_box + ocp["box_slack_quadratic"] * s_box**2
+    j += ocp["box_slack_linear"] * ca.sum1(ca.sum2(s_box))
+    j += ocp["box_slack_quadratic"] * ca.sumsqr(s_box)
     return j
 
 
@@ -94,12 +97,10 @@ def cost_function(ocp, n):
     e = refs[:, n] - xs[:, n]
     v = ca.dot(p * e, e)
     s_term = ca.fmax(ca.sqrt(v) - np.sqrt(ocp["terminal_eps2"]), 0)
-    vb = ocp["velocity_bounds"]
-    viol = 0
-    for k in range(1, n + 1):
-        for c in range(4):
-            viol = ca.fmax(viol, ca.fabs(xs[4 + c, k]) - vb[c])
-    j = softened_cost(ocp, n, xs, us, refs, s_term, ca.fmax(viol, 0))
+    # Each velocity row's slack at its smallest feasible value, per stage k = 1..N.
+    vb = ca.DM(ocp["velocity_bounds"])
+    s_box = ca.fmax(ca.fabs(xs[4:8, 1:]) - ca.repmat(vb, 1, n), 0)
+    j = softened_cost(ocp, n, xs, us, refs, s_term, s_box)
     return ca.Function("J", [x0, refs, us], [j, v])
 
 

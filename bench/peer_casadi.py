@@ -1,9 +1,11 @@
 """CasADi 3.8 peer: the exact same softened NLP as ours, multiple shooting over RK4,
 solved with `sqpmethod` + `qrqp` (mode "sqp") or IPOPT (mode "ipopt").
 
-Decision vector `[vec(X) (8 x N+1), vec(U) (6 x N), s_term, s_box]`, parameters
+Decision vector `[vec(X) (8 x N+1), vec(U) (6 x N), s_term, vec(S) (4 x N)]`, parameters
 `[x0, vec(refs)]`. Constraints: `X_0 = x0`, `X_k+1 = F(X_k, U_k)`,
-`|vel_k| <= bound + s_box` (k = 1..N), `e_N'Pe_N <= (eps + s_term)^2` (the SOC
+`|vel_k,c| <= bound_c + S_c,k` (k = 1..N, one slack per velocity row and stage, each
+priced `l1 s + l2 s^2`: our QP's softening, controller/src/nmpc/qp/mod.rs),
+`e_N'Pe_N <= (eps + s_term)^2` (the SOC
 `||sqrt(P) e_N|| <= eps + s_term` squared, smooth; equivalent for s_term >= 0),
 `|U| <= Umax`, slacks >= 0. Timed by CasADi's own `t_wall_total`.
 
@@ -27,10 +29,10 @@ def build_nlp(problem):
     X = ca.SX.sym("X", O.NX, n + 1)
     U = ca.SX.sym("U", O.NU, n)
     s_t = ca.SX.sym("s_t")
-    s_b = ca.SX.sym("s_b")
+    s_b = ca.SX.sym("s_b", 4, n)  # column k-1: the velocity rows' slacks of stage k
     x0 = ca.SX.sym("x0", O.NX)
     refs = ca.SX.sym("refs", O.NX, n + 1)
-    w = ca.vertcat(ca.vec(X), ca.vec(U), s_t, s_b)
+    w = ca.vertcat(ca.vec(X), ca.vec(U), s_t, ca.vec(s_b))
     par = ca.vertcat(x0, ca.vec(refs))
     g = [X[:, 0] - x0]
     for k in range(n):
@@ -38,8 +40,8 @@ def build_nlp(problem):
     vb = problem["velocity_bounds"]
     for k in range(1, n + 1):
         for c in range(4):
-            g.append(X[4 + c, k] - s_b - vb[c])
-            g.append(-X[4 + c, k] - s_b - vb[c])
+            g.append(X[4 + c, k] - s_b[c, k - 1] - vb[c])
+            g.append(-X[4 + c, k] - s_b[c, k - 1] - vb[c])
     _, _, p = O.stage_weights(problem)
     e = refs[:, n] - X[:, n]
     g.append(ca.dot(p * e, e) - (np.sqrt(problem["terminal_eps2"]) + s_t) ** 2)
@@ -54,7 +56,7 @@ def build_nlp(problem):
     iu = O.NX * (n + 1)
     lbw[iu : iu + O.NU * n] = -umax
     ubw[iu : iu + O.NU * n] = umax
-    lbw[-2:] = 0.0
+    lbw[iu + O.NU * n :] = 0.0  # the slacks
     f = O.softened_cost(problem, n, X, U, refs, s_t, s_b)
     nlp = {"x": w, "p": par, "f": f, "g": g}
     return nlp, dict(lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
@@ -110,18 +112,30 @@ class Solver:
             xs = [np.asarray(x0)]
             for _ in range(n):
                 xs.append(np.asarray(F(xs[-1], np.zeros(nu))).ravel())
-            w = np.concatenate([np.concatenate(xs), np.zeros(nu * n), [0.0, 0.0]])
-            return {"x0": w}
+            w = np.concatenate([np.concatenate(xs), np.zeros(nu * n), np.zeros(1 + 4 * n)])
+            # The slacks start on their lower bound 0 with that bound active (multiplier
+            # -l1, the price of a first unit of violation): without it qrqp starts with no
+            # active bound, its first step takes every slack to -l1 / (2 l2) = -0.5, and
+            # from there it stops on an infeasible QP answer (measured at N = 10: every
+            # solve ended "Search_Direction_Becomes_Too_Small").
+            lx = np.zeros_like(w)
+            lx[nx * (n + 1) + nu * n] = -self.problem["terminal_slack_linear"]
+            lx[nx * (n + 1) + nu * n + 1 :] = -self.problem["box_slack_linear"]
+            return {"x0": w, "lam_x0": lx}
         w, lam_x, lam_g = self.guess
-        X = w[: nx * (n + 1)].reshape(n + 1, nx)
-        U = w[nx * (n + 1) : nx * (n + 1) + nu * n].reshape(n, nu)
+        iu, isb = nx * (n + 1), nx * (n + 1) + nu * n + 1
+
+        def shifted(v, start, width):  # per-stage blocks moved one stage, last repeated
+            b = v[start : start + width * n].reshape(n, width)
+            return np.vstack([b[1:], b[-1:]]).ravel()
+
+        X = w[:iu].reshape(n + 1, nx)
         X = np.vstack([X[1:], X[-1:]])
         X[0] = x0
-        U = np.vstack([U[1:], U[-1:]])
-        w = np.concatenate([X.ravel(), U.ravel(), w[-2:]])
+        w = np.concatenate([X.ravel(), shifted(w, iu, nu), w[isb - 1 : isb], shifted(w, isb, 4)])
         lx = lam_x.copy()
-        lu = lx[nx * (n + 1) : nx * (n + 1) + nu * n].reshape(n, nu)
-        lx[nx * (n + 1) : nx * (n + 1) + nu * n] = np.vstack([lu[1:], lu[-1:]]).ravel()
+        lx[iu : iu + nu * n] = shifted(lam_x, iu, nu)
+        lx[isb:] = shifted(lam_x, isb, 4)
         lg = lam_g.copy()
         dyn = lg[nx : nx * (n + 1)].reshape(n, nx)
         lg[nx : nx * (n + 1)] = np.vstack([dyn[1:], dyn[-1:]]).ravel()

@@ -541,7 +541,8 @@ def crosstool_section(rep: Report) -> None:
          "<code>tests/python/test_mujoco_closed_loop.py</code>"],
         ["MuJoCo <code>matched</code> against the Rust RK4 model, open loop, re-synchronised every 1 s",
          "Case I below 15 cm and 3 deg at timestep 0.01 s, Case II (with its current force) below "
-         "0.6 cm and 1.5 deg at 0.002 s; 4x smaller at 0.002 s than at 0.01 s", "<code>tests/python/test_mujoco_matched_rust.py</code>"],
+         "0.6 cm and 1.5 deg at 0.002 s; 4x smaller at 0.002 s than at 0.01 s",
+         "<code>tests/python/test_mujoco_matched_rust.py</code>"],
         ["MuJoCo <code>fluid</code> without drag against Kirchhoff's 6-DOF equations (an independent "
          "integration)", "below 0.05 at timestep 0.002 s, 4x smaller than at 0.01 s",
          "<code>tests/python/test_mujoco_added_mass.py</code>"],

@@ -25,8 +25,14 @@
 //!     `--adjoint-iterations true|false` (here and in `serve`) takes adjoint
 //!     iterations at every horizon or at none (`nmpc.adjoint_iterations_min_horizon`
 //!     1 or 201; default: from N = 10).
+//! etqmpc-bench cost [--n N]
+//!     stdin: {"plans":[{"x0":[8],"refs":[[8]; N+1],"u":[6N],"u_prev":[6] (optional)}, ...]};
+//!     each plan rolled out on the nominal model and priced by our `Nmpc::cost` (default
+//!     settings at horizon N): {"costs":[...],"xs":[...]}. What `make bench-test` checks
+//!     the harness's shared evaluator against, on plans that violate the velocity box.
 //! ```
 
+mod cost;
 mod cpu;
 mod problem;
 mod serve;
@@ -45,7 +51,7 @@ impl Args {
         let mut it = std::env::args().skip(1);
         let command = it
             .next()
-            .ok_or("missing command (problem, serve, closed-loop)")?;
+            .ok_or("missing command (problem, serve, closed-loop, cost)")?;
         let mut positional = Vec::new();
         let mut options = BTreeMap::new();
         while let Some(a) = it.next() {
@@ -119,6 +125,7 @@ fn main() -> ExitCode {
         "problem" => problem::cmd_problem(&args),
         "serve" => serve::cmd_serve(&args),
         "closed-loop" => serve::cmd_closed_loop(&args),
+        "cost" => cost::cmd_cost(&args),
         other => Err(format!("unknown command `{other}`")),
     });
     match result {
