@@ -90,7 +90,7 @@ fn ten_percent_loss_in(scenario: Scenario, seeds: u64) -> f64 {
 }
 
 /// The requirement on a CI-sized sample: all of 10 seeds dock.
-/// In the paper's absolute quantizer frame this is not met (75 of 100 seeds in
+/// In the paper's absolute quantizer frame this is not met (82 of 100 seeds in
 /// `etqmpc reliability`; misses on the velocity snapshot), so it is ignored; the
 /// dock-relative test below holds the requirement.
 #[test]
@@ -110,9 +110,9 @@ fn etqmpc_docks_in_95_percent_of_100_seeds_with_ten_percent_loss() {
 
 /// The same in the dock-relative quantizer frame (what a USBL or visual docking
 /// sensor measures, and what an acoustic link would carry): measured 100 of 100
-/// (about 60 s of CPU). In the paper's absolute frame it is 75 of 100 (the ignored
-/// test above; README Reliability): 22 of the 25 misses are on the velocity
-/// criterion alone (up to 23.2 cm/s at t = 20 s), 3 end 3.1-3.3 cm off; the chatter
+/// (about 60 s of CPU). In the paper's absolute frame it is 82 of 100 (the ignored
+/// test above; README Reliability): 16 of the 18 misses are on the velocity
+/// criterion alone (up to 19.4 cm/s at t = 20 s), 2 end 3.3-3.5 cm off; the chatter
 /// of bang-bang answers to 1 cm absolute quantizer steps, made worse by
 /// dead-reckoned ticks.
 #[test]
