@@ -52,14 +52,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import ocp as O  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-# A tool too slow for the whole replay at long horizons runs the first SLOW_SOLVES solves
-# only from the horizon given here (the summary's "solves" says how many were counted).
-# CasADi sqpmethod + qrqp was (0.4 s per solve at N = 50, 4 s at N = 100) while its NLP
-# shared one velocity slack over the whole horizon, which couples every stage in qrqp's
-# sparse QR; with one slack per velocity row and stage, as ours, it takes 6 / 15 ms there
-# (measured here), so it runs the whole replay.
-SLOW = {}
-SLOW_SOLVES = 60
 TOOLS = [  # (summary key, process, mode)
     ("ours_sqp", "ours", "sqp"),
     ("ours_rti", "ours", "rti"),
@@ -226,8 +218,6 @@ def run(args):
         for b, start in enumerate(range(0, count, block)):
             order = TOOLS[b % len(TOOLS):] + TOOLS[: b % len(TOOLS)]
             for key, proc, mode in order:
-                if key in SLOW and n >= SLOW[key] and start >= max(SLOW_SOLVES, warmup + block):
-                    continue
                 a = procs[proc].ask({"n": n, "mode": mode, "start": start, "count": block})
                 for f in answers[key]:
                     answers[key][f].extend(a[f])

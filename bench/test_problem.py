@@ -64,11 +64,15 @@ def violating_plans(problem):
     return plans
 
 
+def box_slacks(problem, xs):
+    """The smallest feasible velocity-box slacks of rollout `xs`: stages 1..N x rows."""
+    return np.maximum(np.abs(xs[1:, 4:8]) - np.array(problem["velocity_bounds"]), 0)
+
+
 def stale_box_cost(problem, j, xs):
     """`j` with the velocity penalty of the stale formulation (one slack for the whole box
     at its largest violation) in place of ours: how far a formulation error moves it."""
-    vb = np.array(problem["velocity_bounds"])
-    s = np.maximum(np.abs(xs[1:, 4:8]) - vb, 0)
+    s = box_slacks(problem, xs)
     l1, l2 = problem["box_slack_linear"], problem["box_slack_quadratic"]
     return j - (l1 * s.sum() + l2 * (s**2).sum()) + l1 * s.max() + l2 * s.max() ** 2
 
@@ -90,11 +94,10 @@ def test_evaluator_reproduces_our_cost_with_the_velocity_box_violated(problem):
     plans = violating_plans(problem)
     costs, rollouts = ours_cost(plans)
     cost = O.cost_function(problem, N)
-    vb = np.array(problem["velocity_bounds"])
     l1, l2 = problem["box_slack_linear"], problem["box_slack_quadratic"]
     rows_violated = np.zeros(4, dtype=bool)
     for p, j_ours, xs in zip(plans, costs, rollouts):
-        s = np.maximum(np.abs(xs[1:, 4:8]) - vb, 0)  # stages 1..N x rows
+        s = box_slacks(problem, xs)
         hit = s > 0
         rows_violated |= hit.any(axis=0)
         # The plan tests the formulation: several slacks, each priced above the tolerance,
@@ -115,14 +118,13 @@ def test_casadi_nlp_objective_is_ours_with_the_velocity_box_violated(problem):
     fg = ca.Function("fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     plans = violating_plans(problem)
     costs, rollouts = ours_cost(plans)
-    vb = np.array(problem["velocity_bounds"])
     _, _, pw = O.stage_weights(problem)
     n_eq = O.NX * (N + 1)
     for p, j_ours, xs in zip(plans, costs, rollouts):
         refs = np.array(p["refs"])
         e = refs[N] - xs[N]
         s_term = max(np.sqrt(pw @ (e * e)) - np.sqrt(problem["terminal_eps2"]), 0.0)
-        s_box = np.maximum(np.abs(xs[1:, 4:8]) - vb, 0)  # N x 4: stage-major = vec(4 x N)
+        s_box = box_slacks(problem, xs)  # N x 4: stage-major = vec(4 x N)
         w = np.concatenate([xs.ravel(), p["u"], [s_term], s_box.ravel()])
         assert np.all(w >= b["lbx"]) and np.all(w <= b["ubx"])
         f, g = fg(w, np.concatenate([p["x0"], refs.ravel()]))

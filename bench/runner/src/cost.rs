@@ -4,8 +4,8 @@
 
 use crate::{nmpc_settings, Args};
 use controller::model::State;
-use controller::nmpc::Nmpc;
-use controller::thrusters::{Thrust, Wrench};
+use controller::nmpc::{rollout, Nmpc};
+use controller::thrusters::Thrust;
 use controller::Uuv;
 use serde::Deserialize;
 use serde_json::json;
@@ -55,13 +55,8 @@ pub fn cmd_cost(args: &Args) -> Result<(), String> {
             *r = State::from(*v);
         }
         let us: Vec<Thrust> = p.u.chunks(6).map(Thrust::from_column_slice).collect();
-        let mut xs = vec![State::from(p.x0)];
-        for u in &us {
-            let x = nmpc
-                .model()
-                .rk4(xs.last().expect("x0"), u, &Wrench::zeros(), dt);
-            xs.push(x);
-        }
+        let mut xs = vec![State::zeros(); n + 1];
+        rollout(nmpc.model(), dt, &State::from(p.x0), &us, &mut xs);
         let u_prev = p.u_prev.map(Thrust::from).unwrap_or_else(Thrust::zeros);
         costs.push(nmpc.cost(&xs, &us, &u_prev));
         rollouts.push(

@@ -330,7 +330,7 @@ mod tests {
         }
     }
 
-    /// Guards defect 2b: a saved sensor whose sizes or counters do not fit the
+    /// A saved sensor whose sizes or counters do not fit the
     /// instance's link (a forged capacity would size the ring: 1e10 aborts the
     /// process; ticks below the history's length wrapped and then panicked in
     /// `clamp`) is refused with the field named, and the sensor is unchanged.

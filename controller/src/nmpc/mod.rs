@@ -10,4 +10,4 @@ pub use settings::{
     min_horizon_everywhere, NmpcSettings, QpSolverKind, MAX_HORIZON, MIN_HORIZON_ALWAYS,
     MIN_HORIZON_NEVER,
 };
-pub use sqp::{Nmpc, PlanBuffers, SolveFailure, SolveInfo};
+pub use sqp::{rollout, Nmpc, PlanBuffers, SolveFailure, SolveInfo};

@@ -649,8 +649,9 @@ impl Nmpc {
     }
 }
 
-/// `xs[0] = x0`, `xs[k+1] = F(xs[k], us[k])` on the nominal model.
-fn rollout(model: &Uuv, dt: f64, x0: &State, us: &[Thrust], xs: &mut [State]) {
+/// `xs[0] = x0`, `xs[k+1] = F(xs[k], us[k])` on the nominal model (`xs` holds
+/// `us.len() + 1` states): the trajectory every plan and guess is priced on.
+pub fn rollout(model: &Uuv, dt: f64, x0: &State, us: &[Thrust], xs: &mut [State]) {
     xs[0] = *x0;
     for k in 0..us.len() {
         xs[k + 1] = model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);

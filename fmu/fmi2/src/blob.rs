@@ -211,7 +211,7 @@ mod tests {
             .contains("format 1, expected 2"));
     }
 
-    /// Guards defect 1: a state holding NaN (any payload), infinities, -0.0 or
+    /// A state holding NaN (any payload), infinities, -0.0 or
     /// subnormals must restore bit for bit (JSON wrote them as `null`), in any
     /// serde shape a model uses, an internally tagged enum included (which a
     /// format that does not describe itself, bincode, cannot read back).
@@ -276,7 +276,7 @@ mod tests {
         assert!(e.contains("1 bytes after its end"), "{e}");
     }
 
-    /// Guards defect 2a: a corrupted byte anywhere in a blob, payload included,
+    /// A corrupted byte anywhere in a blob, payload included,
     /// is refused by decode (before the checksum a payload flip was accepted
     /// and handed to the model).
     #[test]
@@ -296,7 +296,7 @@ mod tests {
         }
     }
 
-    /// Guards defect 3: a saved time is finite (a NaN time would make every later
+    /// A saved time is finite (a NaN time would make every later
     /// communication-point check pass vacuously), and the state is one this glue
     /// can have saved in.
     #[test]

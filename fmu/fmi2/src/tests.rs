@@ -441,7 +441,7 @@ fn model_description_is_well_formed_and_consistent() {
     assert!(doc.contains("<code>gain</code>") && doc.contains("tunable"));
 }
 
-/// Guards the glue half of defect 3: a step that would carry the time past the
+/// The glue half of the finite-time rule: a step that would carry the time past the
 /// largest finite f64 is refused, so that the time a state is saved with is
 /// always finite (and so restorable).
 #[test]
@@ -461,7 +461,7 @@ fn a_step_ending_beyond_the_largest_finite_time_is_refused() {
     }
 }
 
-/// Guards defect 1 at the glue level: a state whose model holds NaN and -inf
+/// At the glue level: a state whose model holds NaN and -inf
 /// (here an input and the output it produced) restores, bit for bit.
 #[test]
 fn a_state_holding_non_finite_values_restores_bit_for_bit() {

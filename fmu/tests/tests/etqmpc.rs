@@ -10,6 +10,9 @@ use fmu_tests::cosim::{HOV, PLANT_IN, PLANT_INIT, PLANT_STATE, THRUST, UUV};
 use fmu_tests::{Fmu, Instance};
 use std::f64::consts::PI;
 
+mod common;
+use common::{hov_at, try_controller};
+
 const REALS_OUT: [&str; 18] = [
     "thrust[1]",
     "thrust[2]",
@@ -36,29 +39,6 @@ const COUNTERS: [&str; 4] = [
     "solverFailures",
     "rejectedSamples",
 ];
-
-fn hov_at(s: &Scenario, t: f64) -> [f64; 6] {
-    let d = s.dock_state(t);
-    [d.pose[0], d.pose[1], d.pose[2], d.pose[3], d.u, d.v]
-}
-
-/// A controller instance initialized with `x0` and the scenario's dock at t = 0;
-/// `configure` sets parameters in InitializationMode. Returns exitInit's status.
-fn try_controller(
-    name: &str,
-    s: &Scenario,
-    x0: &[f64; 8],
-    configure: impl Fn(&Instance),
-) -> (Instance, Status) {
-    let c = Instance::new(Fmu::controller(), name);
-    assert_eq!(c.setup(0.0), Status::Ok);
-    assert_eq!(c.enter_init(), Status::Ok);
-    assert_eq!(c.set(&UUV, x0), Status::Ok);
-    assert_eq!(c.set(&HOV, &hov_at(s, 0.0)), Status::Ok);
-    configure(&c);
-    let st = c.exit_init();
-    (c, st)
-}
 
 fn controller(name: &str, s: &Scenario) -> Instance {
     let (c, st) = try_controller(name, s, &s.uuv0, |_| {});
@@ -570,11 +550,9 @@ fn gauss_seidel_with_the_plant_fmu_equals_in_process_case_2() {
 fn a_step_that_is_not_a_multiple_of_ts_fails_with_a_reason() {
     let s = Scenario::case(1).unwrap();
     let c = controller("h015", &s);
-    let a = *c.api();
     let mut lp = Loop::new(1);
     lp.run(&c, 10);
-    let mut saved: fmi2FMUstate = std::ptr::null_mut();
-    unsafe { assert_eq!((a.get_fmu_state)(c.c, &mut saved), Status::Ok) };
+    let saved = c.get_state();
     let before = outputs(&c);
     assert_eq!(c.step(lp.t(), 0.015), Status::Error);
     let log = c.take_log();
@@ -589,10 +567,10 @@ fn a_step_that_is_not_a_multiple_of_ts_fails_with_a_reason() {
     // call, the previous state can be restored and stepped, and free works.
     assert_eq!(outputs(&c), before);
     assert_eq!(c.terminate(), Status::Error);
-    unsafe { assert_eq!((a.set_fmu_state)(c.c, saved), Status::Ok) };
+    assert_eq!(c.set_state(saved), Status::Ok);
     assert_eq!(lp.step_with(&c, |_, _| {}).0, Status::Ok);
     assert_eq!(c.terminate(), Status::Ok);
-    unsafe { assert_eq!((a.free_fmu_state)(c.c, &mut saved), Status::Ok) };
+    c.free_state(saved);
     // The same with a zero and a negative step: refused.
     let c = controller("h0", &s);
     assert_eq!(c.step(0.0, 0.0), Status::Error);

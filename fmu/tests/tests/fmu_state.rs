@@ -10,7 +10,10 @@
 use controller::scenario::Scenario;
 use fmi2::blob;
 use fmi2::types::*;
-use fmu_tests::cosim::{HOV, PLANT_IN, PLANT_STATE, THRUST, UUV};
+use fmu_tests::cosim::{PLANT_IN, PLANT_STATE, THRUST, UUV};
+
+mod common;
+use common::try_controller;
 use fmu_tests::{Fmu, Instance};
 
 /// A NaN with a payload: the bits, not only NaN-ness, must come back.
@@ -21,15 +24,8 @@ const DT: f64 = 0.01;
 /// InitializationMode.
 fn controller(name: &str, configure: impl Fn(&Instance)) -> Instance {
     let s = Scenario::case(1).unwrap();
-    let c = Instance::new(Fmu::controller(), name);
-    assert_eq!(c.setup(0.0), Status::Ok);
-    assert_eq!(c.enter_init(), Status::Ok);
-    assert_eq!(c.set(&UUV, &s.uuv0), Status::Ok);
-    let d = s.dock_state(0.0);
-    let hov = [d.pose[0], d.pose[1], d.pose[2], d.pose[3], d.u, d.v];
-    assert_eq!(c.set(&HOV, &hov), Status::Ok);
-    configure(&c);
-    assert_eq!(c.exit_init(), Status::Ok, "{:?}", c.take_log());
+    let (c, st) = try_controller(name, &s, &s.uuv0, configure);
+    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
     c
 }
 
@@ -51,7 +47,7 @@ fn drive(c: &Instance, k0: usize, n: usize) -> Vec<u64> {
     out
 }
 
-/// Guards defect 1a: a state saved while an input holds NaN (a lost sample, a
+/// A state saved while an input holds NaN (a lost sample, a
 /// supported case) restores, in the same and in a fresh instance, with the
 /// input's bits, and the run goes on as it would have.
 #[test]
@@ -72,7 +68,7 @@ fn controller_state_with_a_nan_input_restores_bit_for_bit() {
     c.free_state(saved);
 }
 
-/// Guards defect 1b: with any link parameter set, a state saved right after
+/// With any link parameter set, a state saved right after
 /// fmi2ExitInitializationMode (the link's channel busy until -inf) restores.
 #[test]
 fn controller_state_with_a_link_restores_right_after_initialization() {
@@ -110,7 +106,7 @@ fn plant_step(p: &Instance, k: usize) -> Vec<u64> {
     p.get(&PLANT_STATE).1.iter().map(|v| v.to_bits()).collect()
 }
 
-/// Guards defect 1c and the §2.1.3 restart: a plant state saved with a NaN input
+/// The §2.1.3 restart: a plant state saved with a NaN input
 /// restores after the step that refused the NaN (fmi2Error, Terminated), and the
 /// instance steps on with finite inputs exactly as a twin that never saw the NaN.
 #[test]
@@ -197,7 +193,7 @@ fn assert_refused(c: &Instance, forged: &[u8], genuine: &[u8], field: &str, k: u
     drive(c, k, 3);
 }
 
-/// Guards defect 2b: a forged link state with a valid checksum is refused with
+/// A forged link state with a valid checksum is refused with
 /// fmi2Error naming the field, and the host process survives (a ring capacity
 /// of 1e10 aborted it in `reserve_exact`, 1e18 panicked; ticks 0 wrapped a
 /// subtraction and panicked in fmi2DoStep).

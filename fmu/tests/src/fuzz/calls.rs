@@ -7,7 +7,7 @@ impl Fuzzer {
         let c = self.insts[i].c;
         let api = *self.api(i);
         let fmu = self.insts[i].fmu;
-        let time = self.insts[i].shadow.map(|s| s.1);
+        let time = self.insts[i].shadow.1;
         unsafe {
             match f {
                 Func::GetTypesPlatform | Func::GetVersion => {
@@ -66,7 +66,7 @@ impl Fuzzer {
                     );
                     let must = if bad { Must::Error } else { Must::Ok };
                     if self.check(i, f, st, must)? {
-                        self.insts[i].shadow = Some((FmiState::Instantiated, start));
+                        self.insts[i].shadow = (FmiState::Instantiated, start);
                     }
                 }
                 Func::EnterInitializationMode => {
@@ -89,13 +89,8 @@ impl Fuzzer {
                 }
                 Func::Reset => {
                     let st = (api.reset)(c);
-                    if self.insts[i].shadow.is_none() {
-                        // A restored bit-flipped state: Reset is allowed in every
-                        // state but Fatal (which check() rejects), so it must work.
-                        self.insts[i].shadow = Some((FmiState::Instantiated, 0.0));
-                    }
                     if self.check(i, f, st, Must::Ok)? {
-                        self.insts[i].shadow = Some((FmiState::Instantiated, 0.0));
+                        self.insts[i].shadow = (FmiState::Instantiated, 0.0);
                     }
                 }
                 Func::GetReal | Func::GetInteger | Func::GetBoolean | Func::GetString => {
@@ -327,11 +322,10 @@ impl Fuzzer {
                         && f == Func::GetRealStatus
                         && kind == FMI2_LAST_SUCCESSFUL_TIME
                     {
-                        if let (Some(t), Some(v)) = (time, real) {
-                            if v != t {
-                                return Err(
-                                    self.fail(format!("fmi2LastSuccessfulTime {v}, expected {t}"))
-                                );
+                        if let Some(v) = real {
+                            if v != time {
+                                return Err(self
+                                    .fail(format!("fmi2LastSuccessfulTime {v}, expected {time}")));
                             }
                         }
                     }

@@ -112,10 +112,10 @@ fn callbacks(sink: &Sink) -> CallbackFunctions {
     cb
 }
 
-/// What the fuzzer believes an instance is in: FMI state and time, or `None`
-/// once a state it cannot predict was restored into it (until the next Reset;
-/// nothing does so now that the glue's checksum refuses every bit-flipped blob).
-type Shadow = Option<(FmiState, f64)>;
+/// What the fuzzer believes an instance is in: FMI state and time. Every state it
+/// restores is one it saved (the glue's checksum refuses every bit-flipped blob),
+/// so it always knows.
+type Shadow = (FmiState, f64);
 
 struct SavedState {
     ptr: fmi2FMUstate,
@@ -332,14 +332,10 @@ impl Fuzzer {
         if st == Status::Discard && !may_discard {
             return Err(self.fail(ctx()));
         }
-        if let Some((state, _)) = shadow {
-            let f = Func::ALL.iter().position(|&x| x == func).unwrap_or(0);
-            let k = FmiState::ALL.iter().position(|&x| x == state).unwrap_or(0);
-            self.report.coverage[f][k] += 1;
-        }
-        let Some((state, time)) = shadow else {
-            return Ok(!matches!(st, Status::Error | Status::Discard));
-        };
+        let (state, time) = shadow;
+        let f = Func::ALL.iter().position(|&x| x == func).unwrap_or(0);
+        let k = FmiState::ALL.iter().position(|&x| x == state).unwrap_or(0);
+        self.report.coverage[f][k] += 1;
         if !func.allowed_in(state) {
             return if st == Status::Error {
                 Ok(false)
@@ -358,7 +354,7 @@ impl Fuzzer {
         }
         if st == Status::Error {
             // As the glue documents (Reference-FMUs): Error -> Terminated.
-            self.insts[i].shadow = Some((FmiState::Terminated, time));
+            self.insts[i].shadow = (FmiState::Terminated, time);
             return Ok(false);
         }
         Ok(st != Status::Discard)
@@ -379,17 +375,17 @@ impl Fuzzer {
 
     /// Moves an instance forward the way a correct master would.
     fn drive(&mut self, i: usize) -> Res {
-        match self.insts[i].shadow.map(|s| s.0) {
-            Some(FmiState::Instantiated) => {
+        match self.insts[i].shadow.0 {
+            FmiState::Instantiated => {
                 let st =
                     unsafe { (self.api(i).setup_experiment)(self.insts[i].c, 0, 0.0, 0.0, 0, 0.0) };
                 if self.check(i, Func::SetupExperiment, st, Must::Ok)? {
-                    self.insts[i].shadow = Some((FmiState::Instantiated, 0.0));
+                    self.insts[i].shadow = (FmiState::Instantiated, 0.0);
                 }
                 self.random_call(i, Func::EnterInitializationMode)
             }
-            Some(FmiState::InitializationMode) => self.random_call(i, Func::ExitInitializationMode),
-            Some(FmiState::StepComplete) if self.rng.chance(0.97) => {
+            FmiState::InitializationMode => self.random_call(i, Func::ExitInitializationMode),
+            FmiState::StepComplete if self.rng.chance(0.97) => {
                 self.sane_inputs(i)?;
                 self.step(i, true)
             }
@@ -461,7 +457,7 @@ impl Fuzzer {
             self.insts.push(Inst {
                 fmu,
                 c,
-                shadow: Some((FmiState::Instantiated, 0.0)),
+                shadow: (FmiState::Instantiated, 0.0),
                 states: Vec::new(),
                 _sink: sink,
             });
@@ -546,9 +542,7 @@ impl Fuzzer {
     }
 
     fn set_state(&mut self, i: usize, s: FmiState) {
-        if let Some((_, t)) = self.insts[i].shadow {
-            self.insts[i].shadow = Some((s, t));
-        }
+        self.insts[i].shadow.0 = s;
     }
 
     fn own_state(&mut self, i: usize) -> Option<usize> {

@@ -8,7 +8,7 @@ impl Fuzzer {
     pub(super) fn step(&mut self, i: usize, sane: bool) -> Res {
         let fmu = self.insts[i].fmu;
         let (c, api) = (self.insts[i].c, *self.api(i));
-        let shadow_t = self.insts[i].shadow.map(|s| s.1);
+        let t_known = self.insts[i].shadow.1;
         // The controller's Ts (a parameter, readable once initialized).
         let ts = match self.targets[fmu].ts {
             Some(vr) => {
@@ -41,7 +41,6 @@ impl Fuzzer {
                 1e9,
             ])
         };
-        let t_known = shadow_t.unwrap_or(0.0);
         let t = if sane || self.rng.chance(0.8) {
             t_known
         } else {
@@ -57,17 +56,11 @@ impl Fuzzer {
             || (t - t_known).abs() > 1e-9 * t_known.abs().max(1.0);
         let nsp = self.rng.pick(&[0, 1]);
         let st = unsafe { (api.do_step)(c, t, h, nsp) };
-        let must = if bad && shadow_t.is_some() {
-            Must::Error
-        } else {
-            Must::Any
-        };
+        let must = if bad { Must::Error } else { Must::Any };
         if !self.check(i, Func::DoStep, st, must)? {
             return Ok(());
         }
-        if let Some((s, _)) = self.insts[i].shadow {
-            self.insts[i].shadow = Some((s, t + h));
-        }
+        self.insts[i].shadow.1 = t + h;
         self.report.successful_steps += 1;
         self.check_outputs(i)
     }
@@ -207,17 +200,25 @@ impl Fuzzer {
             Must::Error
         };
         let ok = self.check(i, Func::DeSerializeFMUstate, st, must)?;
-        let shadow = accept.flatten();
-        if ok {
-            if overwrite {
-                self.insts[i].states[k].shadow = shadow;
-            } else if slot.is_null() {
-                return Err(self.fail("fmi2DeSerializeFMUstate OK but no state".into()));
-            } else {
-                self.insts[i].states.push(SavedState { ptr: slot, shadow });
+        match (ok, accept) {
+            (true, Some(shadow)) => {
+                if overwrite {
+                    self.insts[i].states[k].shadow = shadow;
+                } else if slot.is_null() {
+                    return Err(self.fail("fmi2DeSerializeFMUstate OK but no state".into()));
+                } else {
+                    self.insts[i].states.push(SavedState { ptr: slot, shadow });
+                }
             }
-        } else if !overwrite && !slot.is_null() {
-            return Err(self.fail("fmi2DeSerializeFMUstate failed but made a state".into()));
+            (true, None) => {
+                return Err(
+                    self.fail("fmi2DeSerializeFMUstate accepted a blob it must refuse".into())
+                )
+            }
+            (false, _) if !overwrite && !slot.is_null() => {
+                return Err(self.fail("fmi2DeSerializeFMUstate failed but made a state".into()));
+            }
+            (false, _) => {}
         }
         Ok(())
     }
