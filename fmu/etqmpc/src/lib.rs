@@ -7,7 +7,8 @@
 //!   (-pi, pi] is wrapped before the controller sees it, one inside is passed on
 //!   untouched, so both give the same commands.
 //! - `fmi2ExitInitializationMode` validates the parameters (an error names the FMU
-//!   parameter) and plans the docking reference from the inputs set before it.
+//!   parameter) and plans the docking reference from the inputs set before it;
+//!   in Initialization Mode `ref.*` already read that reference (InitialUnknowns).
 //! - `fmi2DoStep(t, h)`: `h` must be `k Ts` (k >= 1, to 1e-9 relative), else
 //!   fmi2Error with the reason logged. The inputs sampled at `t` are held over the
 //!   k internal ticks at `t + j Ts`; the outputs are the command for [t, t+h): for
@@ -119,6 +120,11 @@ struct Run {
 }
 
 impl Run {
+    /// Whether this is the run planned from these parameters and inputs.
+    fn is_of(&self, params: &Params, start: &Start) -> bool {
+        self.params == *params && self.start == *start
+    }
+
     fn build(params: &Params, start: &Start) -> Result<Self, String> {
         let (kind, mut settings) = params.settings()?;
         let link = match params.link.settings()? {
@@ -208,6 +214,21 @@ impl Controller {
                 self.data.link_bits_sent = count(ls.bits_sent);
             }
         }
+    }
+
+    /// The inputs as set, from which a run is planned.
+    fn inputs(&self) -> Start {
+        Start {
+            uuv: self.data.uuv,
+            hov: self.data.hov,
+        }
+    }
+
+    /// Whether the instance holds the run planned from these parameters and inputs.
+    fn holds(&self, start: &Start) -> bool {
+        self.run
+            .as_ref()
+            .is_some_and(|r| r.is_of(&self.data.params, start))
     }
 
     fn non_finite_inputs(&self) -> Vec<String> {
@@ -513,12 +534,33 @@ impl Model for Controller {
         }
     }
 
-    fn exit_initialization(&mut self, _log: &mut Log) -> Result<(), String> {
-        let start = Start {
-            uuv: self.data.uuv,
-            hov: self.data.hov,
+    /// `ref.*` are InitialUnknowns: in Initialization Mode they read the reference
+    /// at the start, planned from the parameters and inputs set so far. The run is
+    /// kept for `fmi2ExitInitializationMode` (planning takes a while) and planned
+    /// again only when a parameter or input changed. Where it cannot be planned
+    /// yet, `ref.*` read 0 (their start values, as before any plan);
+    /// `fmi2ExitInitializationMode` names the reason.
+    fn calculate_initial_unknowns(&mut self) {
+        let start = self.inputs();
+        if !self.holds(&start) {
+            self.run = Run::build(&self.data.params, &start).ok();
+        }
+        self.data.reference = match &self.run {
+            Some(run) => run.ctrl.plan().reference(0.0).into(),
+            None => [0.0; 8],
         };
-        let run = Run::build(&self.data.params, &start)?;
+    }
+
+    fn exit_initialization(&mut self, _log: &mut Log) -> Result<(), String> {
+        let start = self.inputs();
+        let run = match self
+            .run
+            .take()
+            .filter(|r| r.is_of(&self.data.params, &start))
+        {
+            Some(run) => run,
+            None => Run::build(&self.data.params, &start)?,
+        };
         let x_d = run.ctrl.plan().reference(0.0);
         self.data.reference.copy_from_slice(x_d.as_slice());
         self.data.thrust = [0.0; 6];

@@ -20,10 +20,13 @@ struct Saved {
 }
 
 pub(crate) fn save(c: &Controller) -> Result<Vec<u8>, String> {
+    // Before `fmi2ExitInitializationMode` the instance may hold a run planned for
+    // the InitialUnknowns; it has no memory yet and is planned again on demand.
+    let run = c.run.as_ref().filter(|_| c.data.start.is_some());
     fmi2::blob::to_bytes(&Saved {
         data: c.data.clone(),
-        controller: c.run.as_ref().map(|r| r.ctrl.snapshot()),
-        link: c.run.as_ref().and_then(|r| r.link.clone()),
+        controller: run.map(|r| r.ctrl.snapshot()),
+        link: run.and_then(|r| r.link.clone()),
     })
 }
 
@@ -55,7 +58,7 @@ fn restore_run(held: Option<Run>, saved: &mut Saved) -> Result<Option<Run>, Stri
             return Err("FMU state is inconsistent (controller without start or vice versa)".into())
         }
     };
-    let held = held.filter(|r| r.params == data.params && r.start == *start);
+    let held = held.filter(|r| r.is_of(&data.params, start));
     let mut run = match held {
         Some(r) => r,
         None => Run::build(&data.params, start)?,

@@ -180,6 +180,68 @@ fn full_call_sequence() {
     assert_eq!(Loop::new(1).run(&c, 100), first);
 }
 
+/// `ref.*` are InitialUnknowns, so a master may read them in Initialization Mode:
+/// they give the reference at the start, planned from what is set so far, and
+/// follow a changed input. Reading them changes nothing in the run.
+#[test]
+fn the_reference_reads_in_initialization_mode() {
+    let s = Scenario::case(1).unwrap();
+    let x_d0: [f64; 8] = DockingController::new(
+        ControllerKind::Etqmpc,
+        &s.controller,
+        &State::from(s.uuv0),
+        &s.dock,
+    )
+    .unwrap()
+    .plan()
+    .reference(0.0)
+    .into();
+    let reference = |c: &Instance| {
+        let (st, r) = c.get(&REALS_OUT);
+        assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+        assert_eq!(&r[..10], &[0.0; 10], "no command before the first step");
+        r[10..].to_vec()
+    };
+    let c = Instance::new(Fmu::controller(), "init-ref");
+    assert_eq!(c.setup(0.0), Status::Ok);
+    assert_eq!(c.enter_init(), Status::Ok);
+    assert_eq!(c.set(&UUV, &s.uuv0), Status::Ok);
+    assert_eq!(c.set(&HOV, &hov_at(&s, 0.0)), Status::Ok);
+    // Bit for bit the reference after exitInit (`full_call_sequence`).
+    assert_eq!(reference(&c), x_d0);
+    // A state saved here holds no run yet and restores.
+    let state = c.get_state();
+    // Another start, another reference: it starts at the UUV's heading (the
+    // planner starts the reference at the UUV's pose, SPEC §4), to the Bezier
+    // evaluation's rounding; the old reference would be 0.2 rad off.
+    let mut x0 = s.uuv0;
+    x0[3] += 0.2;
+    assert_eq!(c.set(&UUV, &x0), Status::Ok);
+    let moved = reference(&c);
+    assert!(
+        (moved[3] - x0[3]).abs() < 1e-12,
+        "{} against {}",
+        moved[3],
+        x0[3]
+    );
+    // Parameters that cannot be planned: 0, as before any plan; exitInit names them.
+    assert_eq!(c.set_int(&["N"], &[0]), Status::Ok);
+    assert_eq!(reference(&c), [0.0; 8]);
+    assert_eq!(
+        c.set_int(&["N"], &[s.controller.nmpc.horizon as i32]),
+        Status::Ok
+    );
+    assert_eq!(reference(&c), moved);
+    assert_eq!(c.set_state(state), Status::Ok, "{:?}", c.take_log());
+    c.free_state(state);
+    assert_eq!(reference(&c), x_d0);
+    assert_eq!(c.exit_init(), Status::Ok, "{:?}", c.take_log());
+    assert_eq!(reference(&c), x_d0);
+    // The run is the one of an instance never read in Initialization Mode.
+    let fresh = controller("init-ref-fresh", &s);
+    assert_eq!(Loop::new(1).run(&c, 100), Loop::new(1).run(&fresh, 100));
+}
+
 #[test]
 fn calls_in_a_wrong_state_fail_and_the_instance_survives() {
     let s = Scenario::case(1).unwrap();
