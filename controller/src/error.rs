@@ -67,6 +67,24 @@ impl From<ConfigError> for Error {
     }
 }
 
+/// The first of `rules` (a field and whether its rule holds) that fails, as an
+/// error naming the field with `message`; `Ok` if all hold. For the checks of
+/// restored run-time memory, where each rule is one invariant of a run.
+pub fn first_broken<F: Into<String>>(
+    rules: impl IntoIterator<Item = (F, bool)>,
+    message: &str,
+) -> Result<(), ConfigError> {
+    match rules.into_iter().find(|(_, ok)| !ok) {
+        Some((field, _)) => Err(ConfigError::new(field, message)),
+        None => Ok(()),
+    }
+}
+
+/// Whether every entry is finite (restored states and times).
+pub fn all_finite(values: &[f64]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
 /// `value` must be finite.
 pub fn finite(field: &str, value: f64) -> Result<(), ConfigError> {
     if value.is_finite() {

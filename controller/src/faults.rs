@@ -207,6 +207,63 @@ impl MeasurementGuard {
         &self.stats
     }
 
+    /// Whether `saved`, a deserialized copy, is a state of a guard built like
+    /// this one after `ticks` samples (one per control tick): the same settings,
+    /// finite remembered samples and times, and runs and counters no longer than
+    /// the ticks. The error names the field.
+    pub fn check_restorable(
+        &self,
+        saved: &MeasurementGuard,
+        ticks: u64,
+    ) -> Result<(), ConfigError> {
+        if saved.settings != self.settings {
+            return Err(ConfigError::new(
+                "settings",
+                "measurement guard settings differ from this controller's",
+            ));
+        }
+        let sample_ok = |x: &State, t: f64| error::all_finite(x.as_slice()) && t.is_finite();
+        let within = |n: usize| n as u64 <= ticks;
+        let st = &saved.stats;
+        error::first_broken(
+            [
+                (
+                    "accepted",
+                    saved
+                        .accepted
+                        .as_ref()
+                        .map_or(true, |(x, t)| sample_ok(x, *t)),
+                ),
+                (
+                    "previous",
+                    saved.previous.as_ref().map_or(true, |x| sample_ok(x, 0.0)),
+                ),
+                ("repeats", within(saved.repeats)),
+                (
+                    "candidate",
+                    saved
+                        .candidate
+                        .as_ref()
+                        .map_or(true, |(x, t, len)| sample_ok(x, *t) && within(*len)),
+                ),
+                ("outage", within(saved.outage)),
+                (
+                    "stats",
+                    [
+                        st.lost,
+                        st.frozen,
+                        st.rejected,
+                        st.reacquired,
+                        st.dead_reckoned,
+                    ]
+                    .iter()
+                    .all(|&n| n <= ticks),
+                ),
+            ],
+            &format!("is no state of this measurement guard after {ticks} ticks"),
+        )
+    }
+
     /// Consecutive ticks without an accepted sample so far.
     pub fn outage(&self) -> usize {
         self.outage

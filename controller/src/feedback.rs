@@ -3,10 +3,10 @@
 //! and the result is always returned as an absolute quantized state `X_q` so
 //! every control law works on the same kind of input.
 
+use crate::error::{self, ConfigError};
 use crate::frames::{ned_to_body, state_difference, wrap_angle};
 use crate::model::{State, PSI, R, U, V, W, Z};
 use crate::quantizer::{Quantizer, QuantizerSettings, QuantizerStats};
-use crate::ConfigError;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -167,6 +167,30 @@ impl Feedback {
     /// The latest `X_q`.
     pub fn last(&self) -> &State {
         &self.last
+    }
+
+    /// Whether `saved`, a deserialized copy, is a state of a feedback channel
+    /// built like this one after `ticks` samples (one per control tick): the same
+    /// settings, a finite last `X_q`, a quantizer state that fits (see
+    /// [`Quantizer::check_restorable`]) and no more lost samples than ticks. The
+    /// error names the field.
+    pub fn check_restorable(&self, saved: &Feedback, ticks: u64) -> Result<(), ConfigError> {
+        if saved.settings != self.settings {
+            return Err(ConfigError::new(
+                "settings",
+                "feedback settings differ from this controller's",
+            ));
+        }
+        self.quantizer
+            .check_restorable(&saved.quantizer, ticks)
+            .map_err(|e| e.within("quantizer"))?;
+        error::first_broken(
+            [
+                ("last", error::all_finite(saved.last.as_slice())),
+                ("lost", saved.lost <= ticks),
+            ],
+            &format!("is no state of this feedback channel after {ticks} ticks"),
+        )
     }
 
     /// Samples lost to non-finite input.

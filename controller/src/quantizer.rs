@@ -478,6 +478,72 @@ impl Quantizer {
     pub fn last_sample(&self) -> SampleReport {
         self.last
     }
+
+    /// Whether `saved`, a deserialized copy, is a state of a quantizer built like
+    /// this one after at most `instants` sampling instants: the same settings and
+    /// ladders, each channel at a level of its ladder holding that level's value
+    /// and a previous sample within range, the counters within what the instants
+    /// allow. The error names the field. A restored state that passes gives only
+    /// outputs a run gives (the ladder's levels), with no counter near overflow
+    /// for `instants` up to 2^53.
+    pub fn check_restorable(&self, saved: &Quantizer, instants: u64) -> Result<(), ConfigError> {
+        if saved.settings != self.settings {
+            return Err(ConfigError::new(
+                "settings",
+                "quantizer settings differ from this quantizer's",
+            ));
+        }
+        for (k, (c, fresh)) in saved.channels.iter().zip(&self.channels).enumerate() {
+            let l = &fresh.ladder;
+            let zero_is_plain = !c.out.is_zero() || (!c.out.negative && !c.out.half);
+            let prev_in_range = match c.prev {
+                Some(p) => p.is_finite() && p.abs() <= l.max_magnitude(),
+                // Before the first sample (or after a reset) the output is zero.
+                None => c.out == Level::ZERO,
+            };
+            error::first_broken(
+                [
+                    ("ladder", c.ladder == *l),
+                    ("out", c.out.index <= l.top() && zero_is_plain),
+                    ("value", c.value.to_bits() == l.value(&c.out).to_bits()),
+                    ("prev", prev_in_range),
+                ],
+                "is no state of this channel's quantizer",
+            )
+            .map_err(|e| e.within(&format!("channels[{k}]")))?;
+        }
+        let q = &saved.stats;
+        let ch = CHANNELS as u64;
+        let update_bits = self.bits_per_update().iter().copied().max().unwrap_or(0) as u64;
+        error::first_broken(
+            [
+                (
+                    "stats.samples",
+                    q.samples.checked_add(q.lost).is_some_and(|n| n <= instants),
+                ),
+                // Each sample counts each channel at most once in each.
+                (
+                    "stats.transmissions",
+                    q.transmissions <= q.samples.saturating_mul(ch),
+                ),
+                (
+                    "stats.non_finite",
+                    q.non_finite <= q.samples.saturating_mul(ch),
+                ),
+                (
+                    "stats.over_range",
+                    q.over_range <= q.samples.saturating_mul(ch),
+                ),
+                (
+                    "stats.bits",
+                    q.bits <= q.transmissions.saturating_mul(update_bits),
+                ),
+            ],
+            &format!(
+                "does not fit the quantizer's other counters after {instants} sampling instants"
+            ),
+        )
+    }
 }
 
 impl Default for Quantizer {

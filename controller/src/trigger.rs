@@ -111,6 +111,31 @@ impl EventTrigger {
         &self.settings
     }
 
+    /// Whether `saved`, a deserialized copy, is a state of a trigger built like
+    /// this one after `ticks` control ticks: the same settings and weights, and a
+    /// plan no older than the ticks run (its age grows by at most one a tick). The
+    /// error names the field.
+    pub fn check_restorable(&self, saved: &EventTrigger, ticks: u64) -> Result<(), ConfigError> {
+        if saved.settings != self.settings {
+            return Err(ConfigError::new(
+                "settings",
+                "trigger settings differ from this controller's",
+            ));
+        }
+        let same_weights = saved
+            .weights
+            .iter()
+            .zip(&self.weights)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        error::first_broken(
+            [
+                ("weights", same_weights),
+                ("elapsed", saved.elapsed as u64 <= ticks),
+            ],
+            &format!("is no state of this trigger after {ticks} ticks"),
+        )
+    }
+
     /// `||X_q - Xhat*||_W` (heading wrapped).
     pub fn deviation(&self, xq: &State, predicted: &State) -> f64 {
         let d = state_difference(xq, predicted);

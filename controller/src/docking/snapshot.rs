@@ -10,12 +10,15 @@
 //! state and dock motion: planning is deterministic, and the QP is set up on a
 //! canonical linearisation, so a fresh controller with the snapshot restored
 //! computes exactly what the original would have. [`DockingController::restore`]
-//! checks that the snapshot fits the controller it is restored into.
+//! checks that the snapshot fits the controller it is restored into: the parts
+//! the settings fix equal to its own, and the memory one its runs reach (levels
+//! of its quantizer ladders, finite states, counters within the ticks run).
 
 use super::{ControllerKind, ControllerStats, DockingController};
-use crate::error::ConfigError;
+use crate::error::{self, ConfigError};
 use crate::faults::MeasurementGuard;
 use crate::feedback::Feedback;
+use crate::link::MAX_TICKS;
 use crate::model::State;
 use crate::nmpc::PlanBuffers;
 use crate::thrusters::Thrust;
@@ -46,6 +49,70 @@ impl DockingController {
         let snap = self.plan.snap_cost_per_dof();
         let x0 = self.plan.reference(0.0);
         std::array::from_fn(|i| if i < 4 { snap[i] } else { x0[i - 4] })
+    }
+
+    /// Whether the memory in `s` is one a run of this controller reaches (the plan
+    /// is checked by its import): every part built like this controller's, finite
+    /// where a run keeps finite numbers, and every counter within the ticks run,
+    /// so that a forged state (the FMU's checksum catches only corruption) gives
+    /// outputs a run gives and no counter near overflow. The error names the field.
+    fn check_memory(&self, s: &ControllerSnapshot) -> Result<(), ConfigError> {
+        let ticks = s.tick;
+        if ticks > MAX_TICKS {
+            return Err(ConfigError::new(
+                "snapshot.tick",
+                format!("is {ticks}, more than 2^53"),
+            ));
+        }
+        self.feedback
+            .check_restorable(&s.feedback, ticks)
+            .map_err(|e| e.within("snapshot.feedback"))?;
+        self.trigger
+            .check_restorable(&s.trigger, ticks)
+            .map_err(|e| e.within("snapshot.trigger"))?;
+        self.guard
+            .check_restorable(&s.guard, ticks)
+            .map_err(|e| e.within("snapshot.measurement"))?;
+        let st = &s.stats;
+        let time_ok = |us: f64| us.is_finite() && us >= 0.0;
+        let max_iter = self.nmpc.settings().max_iter as u64;
+        error::first_broken(
+            [
+                ("snapshot.u_prev", error::all_finite(s.u_prev.as_slice())),
+                ("snapshot.x_used", error::all_finite(s.x_used.as_slice())),
+                ("snapshot.local_reads", s.local_reads <= ticks),
+                ("snapshot.stats.solves", st.solves <= ticks),
+                ("snapshot.stats.local_ticks", st.local_ticks <= ticks),
+                (
+                    "snapshot.stats.solver_failures",
+                    [
+                        st.solver_failures,
+                        st.terminal_slack_active,
+                        st.law_warm_starts,
+                    ]
+                    .iter()
+                    .all(|&n| n <= st.solves),
+                ),
+                (
+                    "snapshot.stats.sqp_iterations",
+                    st.sqp_iterations <= st.solves.saturating_mul(max_iter)
+                        && st.adjoint_iterations <= st.sqp_iterations,
+                ),
+                (
+                    "snapshot.stats.solve_time_us",
+                    time_ok(st.solve_time_total_us)
+                        && time_ok(st.solve_time_max_us)
+                        && st.solve_time_us.iter().all(|&us| time_ok(us))
+                        && st.solve_time_us.len() as u64 <= st.solves
+                        && st.triggers.len() as u64 <= st.solves,
+                ),
+                (
+                    "snapshot.stats.measurement",
+                    st.measurement == *s.guard.stats(),
+                ),
+            ],
+            &format!("is no state of this controller after {ticks} ticks"),
+        )
     }
 
     /// The controller's run-time memory (see [`ControllerSnapshot`]).
@@ -87,30 +154,7 @@ impl DockingController {
                 "snapshot was taken on another docking reference (other initial state, dock motion or planner settings)",
             ));
         }
-        if s.feedback.settings() != self.feedback.settings() {
-            return Err(ConfigError::new(
-                "snapshot.feedback",
-                "feedback settings differ from this controller's",
-            ));
-        }
-        if s.trigger.settings() != self.trigger.settings() {
-            return Err(ConfigError::new(
-                "snapshot.trigger",
-                "trigger settings differ from this controller's",
-            ));
-        }
-        if s.guard.settings() != self.guard.settings() {
-            return Err(ConfigError::new(
-                "snapshot.measurement",
-                "measurement guard settings differ from this controller's",
-            ));
-        }
-        if !s.u_prev.iter().all(|v| v.is_finite()) {
-            return Err(ConfigError::new(
-                "snapshot.u_prev",
-                "non-finite last command",
-            ));
-        }
+        self.check_memory(s)?;
         // The only fallible import last, so that a refusal changes nothing.
         self.nmpc
             .import_plan(&s.nmpc)
@@ -292,6 +336,123 @@ mod tests {
         let err = fresh(&other, ControllerKind::Etqmpc)
             .restore(&snap)
             .unwrap_err();
-        assert_eq!(err.field, "snapshot.trigger");
+        assert_eq!(err.field, "snapshot.trigger.settings");
+    }
+
+    /// Memory no run produces, in a snapshot of the right controller (a forged
+    /// state: the FMU's checksum catches only corruption), is refused with the
+    /// field named, and the controller is unchanged.
+    #[test]
+    fn forged_memory_is_refused_and_changes_nothing() {
+        let s = Scenario::case(1).unwrap();
+        let mut a = fresh(&s, ControllerKind::Etqmpc);
+        run(&s, &mut a, 0, 60, State::from(s.uuv0));
+        let good = serde_json::to_value(a.snapshot()).unwrap();
+        type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
+        let cases: [(&str, Edit); 13] = [
+            ("snapshot.tick", &|v| v["tick"] = (1u64 << 60).into()),
+            ("snapshot.feedback.lost", &|v| {
+                v["feedback"]["lost"] = 61.into()
+            }),
+            ("snapshot.feedback.quantizer.channels[2].value", &|v| {
+                v["feedback"]["quantizer"]["channels"][2]["value"] = 0.123.into()
+            }),
+            ("snapshot.feedback.quantizer.channels[0].out", &|v| {
+                v["feedback"]["quantizer"]["channels"][0]["out"]["index"] = 1_000_000_000.into()
+            }),
+            ("snapshot.feedback.quantizer.channels[1].ladder", &|v| {
+                v["feedback"]["quantizer"]["channels"][1]["ladder"]["g"] = 2.0.into()
+            }),
+            ("snapshot.feedback.quantizer.channels[3].prev", &|v| {
+                v["feedback"]["quantizer"]["channels"][3]["prev"] = 1e9.into()
+            }),
+            ("snapshot.feedback.quantizer.stats.samples", &|v| {
+                v["feedback"]["quantizer"]["stats"]["samples"] = u64::MAX.into()
+            }),
+            ("snapshot.trigger.elapsed", &|v| {
+                v["trigger"]["elapsed"] = 61.into()
+            }),
+            ("snapshot.trigger.weights", &|v| {
+                v["trigger"]["weights"][0] = 2.5.into()
+            }),
+            ("snapshot.measurement.outage", &|v| {
+                v["guard"]["outage"] = 1000.into()
+            }),
+            ("snapshot.stats.solves", &|v| {
+                v["stats"]["solves"] = 61.into()
+            }),
+            ("snapshot.stats.sqp_iterations", &|v| {
+                v["stats"]["sqp_iterations"] = 1_000_000.into()
+            }),
+            ("snapshot.stats.measurement", &|v| {
+                v["stats"]["measurement"]["lost"] = 3.into()
+            }),
+        ];
+        let mut b = fresh(&s, ControllerKind::Etqmpc);
+        let before = b.snapshot();
+        for (field, edit) in cases {
+            let mut v = good.clone();
+            edit(&mut v);
+            let forged: ControllerSnapshot = serde_json::from_value(v).unwrap();
+            let err = b.restore(&forged).unwrap_err();
+            assert_eq!(err.field, field, "{err}");
+            assert_eq!(b.snapshot(), before, "{field}");
+        }
+        // Non-finite numbers, which JSON cannot carry.
+        let mut forged: ControllerSnapshot = serde_json::from_value(good).unwrap();
+        forged.x_used[4] = f64::NAN;
+        assert_eq!(b.restore(&forged).unwrap_err().field, "snapshot.x_used");
+        forged.x_used = a.snapshot().x_used;
+        forged.u_prev[0] = f64::INFINITY;
+        assert_eq!(b.restore(&forged).unwrap_err().field, "snapshot.u_prev");
+        assert_eq!(b.snapshot(), before);
+        b.restore(&a.snapshot()).unwrap();
+    }
+
+    /// The other side of the checks above: every snapshot a run passes through
+    /// fits (each law; quantized in each frame and exact feedback; with a
+    /// measurement guard that rejects and dead-reckons, and non-finite samples).
+    #[test]
+    fn every_snapshot_of_a_run_passes_the_memory_checks() {
+        use crate::feedback::QuantFrame;
+        for (case, kind, frame, quantize) in [
+            (1, ControllerKind::Etqmpc, QuantFrame::Absolute, true),
+            (2, ControllerKind::Etqmpc, QuantFrame::DockRelative, true),
+            (1, ControllerKind::Etqmpc, QuantFrame::Error, true),
+            (2, ControllerKind::Mpc, QuantFrame::Absolute, false),
+            (1, ControllerKind::Bsc, QuantFrame::Absolute, true),
+        ] {
+            let mut s = Scenario::case(case).unwrap();
+            s.controller.feedback.frame = frame;
+            s.controller.feedback.quantize = quantize;
+            s.controller.measurement.gate = true;
+            s.controller.measurement.dead_reckoning = true;
+            let mut c = fresh(&s, kind);
+            let reference = fresh(&s, kind);
+            let plant = s.controller.uuv().unwrap();
+            let mut x = State::from(s.uuv0);
+            for k in 0..400usize {
+                let t = k as f64 * s.dt();
+                let mut x_meas = x;
+                match k % 50 {
+                    7 => x_meas[2] = f64::NAN,
+                    // An implausible jump, rejected by the gate.
+                    20 => x_meas[0] += 5.0,
+                    _ => {}
+                }
+                let out = c.step(t, &x_meas, &s.dock_state(t));
+                x = plant.rk4(&x, &out.thrust, &s.disturbance(&x), s.dt());
+                let checked = reference.check_memory(&c.snapshot());
+                assert!(
+                    checked.is_ok(),
+                    "case {case} {kind:?} {frame:?} tick {k}: {checked:?}"
+                );
+            }
+            let st = c.stats();
+            assert!(
+                st.measurement.lost > 0 && st.measurement.rejected > 0,
+                "{st:?}"
+            );
+        }
     }
 }

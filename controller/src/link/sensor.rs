@@ -11,7 +11,7 @@
 //! pending), so the ring never needs to grow and the loop does not allocate.
 
 use super::{roll_forward, Link, LinkSettings, LinkStats};
-use crate::error::ConfigError;
+use crate::error::{self, ConfigError};
 use crate::feedback::{DockState, FeedbackSettings};
 use crate::model::{State, Uuv};
 use crate::quantizer::CHANNELS;
@@ -90,12 +90,22 @@ impl LinkedSensor {
     /// `ticks` below the history's length). The error names the field.
     pub fn restore(&mut self, saved: LinkedSensor) -> Result<(), ConfigError> {
         saved
-            .check_built_like(self)
-            .and_then(|()| saved.check_counters())
+            .check_restorable(self)
             .map_err(|e| e.within("snapshot.link"))?;
         *self = saved;
         self.reserve();
         Ok(())
+    }
+
+    fn check_restorable(&self, fresh: &LinkedSensor) -> Result<(), ConfigError> {
+        self.check_built_like(fresh)?;
+        self.check_counters()?;
+        // Its counters bounded by the link's samples, checked above.
+        fresh
+            .link
+            .quantizer
+            .check_restorable(&self.link.quantizer, self.link.stats.samples)
+            .map_err(|e| e.within("quantizer"))
     }
 
     fn check_built_like(&self, fresh: &LinkedSensor) -> Result<(), ConfigError> {
@@ -121,12 +131,8 @@ impl LinkedSensor {
                 "link settings differ from this link's",
             ));
         }
-        let ladders = (0..CHANNELS).all(|k| l.quantizer.ladder(k) == f.quantizer.ladder(k));
-        if l.feedback != f.feedback
-            || l.quantizer.settings() != f.quantizer.settings()
-            || !ladders
-            || l.bits != f.bits
-        {
+        // The quantizer itself is checked with its memory (`check_restorable`).
+        if l.feedback != f.feedback || l.bits != f.bits {
             return Err(ConfigError::new(
                 "quantizer",
                 "the sensor's quantizer differs from this link's",
@@ -158,10 +164,9 @@ impl LinkedSensor {
             ));
         }
         let link = &self.link;
-        let (s, q) = (&link.stats, link.quantizer.stats());
+        let s = &link.stats;
         let sum = |xs: [u64; 3]| xs.iter().try_fold(0u64, |a, &x| a.checked_add(x));
         let ch = CHANNELS as u64;
-        let update_bits = link.bits.iter().copied().max().unwrap_or(0) as u64;
         let in_flight = link.in_flight.len();
         let rules = [
             ("stats.samples", s.samples <= self.ticks),
@@ -191,26 +196,14 @@ impl LinkedSensor {
                 "stats.bits_sent",
                 s.bits_sent <= s.messages_sent.saturating_mul(link.max_message_bits()),
             ),
-            (
-                "quantizer.stats",
-                q.samples <= s.samples
-                    && q.lost <= q.samples
-                    && [q.transmissions, q.non_finite, q.over_range]
-                        .iter()
-                        .all(|&c| c <= q.samples.saturating_mul(ch))
-                    && q.bits <= q.transmissions.saturating_mul(update_bits),
-            ),
         ];
-        match rules.iter().find(|(_, ok)| !ok) {
-            Some((field, _)) => Err(ConfigError::new(
-                *field,
-                format!(
-                    "does not fit the link's other counters after {} ticks",
-                    self.ticks
-                ),
-            )),
-            None => Ok(()),
-        }
+        error::first_broken(
+            rules,
+            &format!(
+                "does not fit the link's other counters after {} ticks",
+                self.ticks
+            ),
+        )
     }
 
     /// The next tick (number [`Self::record`] has been called so far, time
@@ -351,7 +344,7 @@ mod tests {
             edit(&mut v);
             serde_json::from_value::<LinkedSensor>(v).unwrap()
         };
-        let cases: [(&str, Edit); 8] = [
+        let cases: [(&str, Edit); 9] = [
             ("snapshot.link.capacity", &|v| {
                 v["capacity"] = 10_000_000_000u64.into()
             }),
@@ -366,6 +359,9 @@ mod tests {
             }),
             ("snapshot.link.stats.samples", &|v| {
                 v["link"]["stats"]["samples"] = u64::MAX.into()
+            }),
+            ("snapshot.link.quantizer.channels[0].value", &|v| {
+                v["link"]["quantizer"]["channels"][0]["value"] = 0.123.into()
             }),
             ("snapshot.link.in_flight", &|v| {
                 let m = v["link"]["in_flight"][0].clone();
@@ -413,7 +409,7 @@ mod tests {
                 }
                 s.sample(&x, &DockState::default(), &State::zeros(), &nominal);
                 s.record(&Thrust::from_element(10.0));
-                let checked = s.check_built_like(&fresh).and_then(|()| s.check_counters());
+                let checked = s.check_restorable(&fresh);
                 assert!(checked.is_ok(), "tick {k}: {checked:?}");
             }
         }
