@@ -40,9 +40,9 @@ impl Default for BscSettings {
 
 impl BscSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        error::all_positive("kp", &self.kp)?;
-        error::all_positive("kd", &self.kd)?;
-        error::all_positive("lambda", &self.lambda)
+        error::all_positive("kp", &self.kp, error::MAX_GAIN)?;
+        error::all_positive("kd", &self.kd, error::MAX_GAIN)?;
+        error::all_positive("lambda", &self.lambda, error::MAX_GAIN)
     }
 }
 

@@ -31,11 +31,24 @@ pub fn load_scenario_for_case(path: &Path, default_case: u8) -> Result<Scenario,
         "json" => {
             let err = |e: serde_json::Error| format!("{}: {e}", path.display());
             let value: serde_json::Value = serde_json::from_str(&text).map_err(err)?;
+            // serde would take an array as the struct's fields in order.
+            let Some(table) = value.as_object() else {
+                return Err(format!(
+                    "{}: the top level must be an object of settings, got {}",
+                    path.display(),
+                    json_kind(&value)
+                ));
+            };
             let (cur, case) = (
-                value.get("current_force").is_some(),
-                value.get("case").is_some(),
+                table.contains_key("current_force"),
+                table.contains_key("case"),
             );
-            (serde_json::from_value(value).map_err(err)?, cur, case)
+            // From the text, not the value, so that the error keeps its line and
+            // column; the path names the field, which serde_json's message lacks.
+            let de = &mut serde_json::Deserializer::from_str(&text);
+            let scenario = serde_path_to_error::deserialize(de)
+                .map_err(|e| format!("{}: `{}`: {}", path.display(), e.path(), e.inner()))?;
+            (scenario, cur, case)
         }
         _ => {
             return Err(format!(
@@ -58,6 +71,17 @@ pub fn load_scenario_for_case(path: &Path, default_case: u8) -> Result<Scenario,
         .validate()
         .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(scenario)
+}
+
+fn json_kind(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "an object",
+    }
 }
 
 #[cfg(test)]

@@ -85,6 +85,17 @@ pub fn all_finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
 
+/// A number for a message: plain where that is short, else in exponent form
+/// (`1e300`, not three hundred digits).
+fn show(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-6..1e9).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// `value` must be finite.
 pub fn finite(field: &str, value: f64) -> Result<(), ConfigError> {
     if value.is_finite() {
@@ -97,67 +108,79 @@ pub fn finite(field: &str, value: f64) -> Result<(), ConfigError> {
     }
 }
 
-/// `value` must be finite and > 0.
-pub fn positive(field: &str, value: f64) -> Result<(), ConfigError> {
-    finite(field, value)?;
-    if value > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::new(field, format!("must be > 0, got {value}")))
-    }
-}
+/// Upper bound of every cost weight and slack penalty: far above any tuning
+/// (the paper's largest is 1e7), low enough that a cost of states of 1e4 stays
+/// finite.
+pub const MAX_WEIGHT: f64 = 1e12;
 
-/// `value` must be finite and >= 0.
-pub fn non_negative(field: &str, value: f64) -> Result<(), ConfigError> {
-    finite(field, value)?;
-    if value >= 0.0 {
+/// Upper bound of the feedback gains (the defaults are at most 5e3).
+pub const MAX_GAIN: f64 = 1e9;
+
+/// `value` must lie in `(0, hi]`. Every setting has an upper bound: an
+/// unbounded one let `1e300` through to overflow in the solver.
+pub fn positive(field: &str, value: f64, hi: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && value > 0.0 && value <= hi {
         Ok(())
     } else {
         Err(ConfigError::new(
             field,
-            format!("must be >= 0, got {value}"),
+            format!("must be in (0, {}], got {}", show(hi), show(value)),
         ))
     }
 }
 
-/// `value` must lie in the closed interval `[lo, hi]`.
+/// `value` must lie in `[0, hi]`.
+pub fn non_negative(field: &str, value: f64, hi: f64) -> Result<(), ConfigError> {
+    in_range(field, value, 0.0, hi)
+}
+
+/// `value` must lie in the closed interval `[lo, hi]` (finite bounds; a NaN or
+/// infinite value is refused with the range in the message).
 pub fn in_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
-    finite(field, value)?;
-    if (lo..=hi).contains(&value) {
+    if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(())
     } else {
         Err(ConfigError::new(
             field,
-            format!("must be in [{lo}, {hi}], got {value}"),
+            format!(
+                "must be in [{}, {}], got {}",
+                show(lo),
+                show(hi),
+                show(value)
+            ),
         ))
     }
 }
 
 /// `value` must lie in the open interval `(lo, hi)`.
 pub fn in_open_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
-    finite(field, value)?;
-    if value > lo && value < hi {
+    if value.is_finite() && value > lo && value < hi {
         Ok(())
     } else {
         Err(ConfigError::new(
             field,
-            format!("must be in ({lo}, {hi}), got {value}"),
+            format!(
+                "must be in ({}, {}), got {}",
+                show(lo),
+                show(hi),
+                show(value)
+            ),
         ))
     }
 }
 
-/// Every entry of `values` must be finite and > 0 (diagonal weights, for example).
-pub fn all_positive(field: &str, values: &[f64]) -> Result<(), ConfigError> {
+/// Every entry of `values` must lie in `(0, hi]` (diagonal weights, for example).
+pub fn all_positive(field: &str, values: &[f64], hi: f64) -> Result<(), ConfigError> {
     for (i, &v) in values.iter().enumerate() {
-        positive(&format!("{field}[{i}]"), v)?;
+        positive(&format!("{field}[{i}]"), v, hi)?;
     }
     Ok(())
 }
 
-/// Every entry of `values` must be finite and >= 0.
-pub fn all_non_negative(field: &str, values: &[f64]) -> Result<(), ConfigError> {
+/// Every entry of `values` must lie in `[0, hi]`.
+pub fn all_non_negative(field: &str, values: &[f64], hi: f64) -> Result<(), ConfigError> {
     for (i, &v) in values.iter().enumerate() {
-        non_negative(&format!("{field}[{i}]"), v)?;
+        non_negative(&format!("{field}[{i}]"), v, hi)?;
     }
     Ok(())
 }
@@ -183,15 +206,27 @@ mod tests {
 
     #[test]
     fn messages_name_field_and_range() {
-        let e = positive("mass", -1.0).unwrap_err().within("model");
+        let e = positive("mass", -1.0, 1e7).unwrap_err().within("model");
         assert_eq!(e.field, "model.mass");
-        assert_eq!(e.to_string(), "invalid `model.mass`: must be > 0, got -1");
+        assert_eq!(
+            e.to_string(),
+            "invalid `model.mass`: must be in (0, 10000000], got -1"
+        );
+        // Non-finite values and values past the upper bound are told the range too.
+        for (v, shown) in [(f64::NAN, "NaN"), (f64::INFINITY, "inf"), (1e300, "1e300")] {
+            let e = positive("u_max", v, 1e6).unwrap_err();
+            assert_eq!(e.message, format!("must be in (0, 1000000], got {shown}"));
+        }
+        let e = positive("w", -2.5e-9, 1e12).unwrap_err();
+        assert_eq!(e.message, "must be in (0, 1e12], got -2.5e-9");
         let e = in_range("sigma", f64::NAN, 0.0, 1.0).unwrap_err();
-        assert!(e.message.contains("finite"));
-        let e = all_positive("q", &[1.0, 0.0]).unwrap_err();
+        assert_eq!(e.message, "must be in [0, 1], got NaN");
+        let e = all_positive("q", &[1.0, 0.0], 1e12).unwrap_err();
         assert_eq!(e.field, "q[1]");
         assert!(int_in_range("n", 0, 1, 100).is_err());
         assert!(in_open_range("g", 1.0, 0.0, 1.0).is_err());
-        assert!(non_negative("d", 0.0).is_ok());
+        assert!(in_open_range("g", f64::NAN, 0.0, 1.0).is_err());
+        assert!(non_negative("d", 0.0, 1.0).is_ok());
+        assert!(non_negative("d", 1.5, 1.0).is_err());
     }
 }

@@ -101,10 +101,7 @@ impl Default for MeasurementSettings {
 
 impl MeasurementSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = |field: &str, v: f64, hi: f64| {
-            error::positive(field, v)?;
-            error::in_range(field, v, 0.0, hi)
-        };
+        let pos = error::positive;
         pos("max_speed", self.max_speed, 100.0)?;
         pos("max_acceleration", self.max_acceleration, 1000.0)?;
         pos("max_yaw_rate", self.max_yaw_rate, 100.0)?;

@@ -70,8 +70,8 @@ impl Default for LocalLawSettings {
 
 impl LocalLawSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        error::all_positive("kp", &self.kp)?;
-        error::all_positive("kd", &self.kd)
+        error::all_positive("kp", &self.kp, error::MAX_GAIN)?;
+        error::all_positive("kd", &self.kd, error::MAX_GAIN)
     }
 }
 

@@ -124,6 +124,13 @@ impl Default for ModelParams {
     }
 }
 
+/// Bound of the masses (kg), inertias (kg m^2) and added masses: a thousand
+/// times a work-class vehicle's.
+const MAX_INERTIA: f64 = 1e7;
+
+/// Bound of the damping coefficients (N s/m, N s^2/m^2 and their moments).
+const MAX_DAMPING: f64 = 1e7;
+
 impl ModelParams {
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (name, v) in [
@@ -132,7 +139,7 @@ impl ModelParams {
             ("iy", self.iy),
             ("iz", self.iz),
         ] {
-            error::positive(name, v)?;
+            error::positive(name, v, MAX_INERTIA)?;
         }
         for (name, v) in [
             ("x_udot", self.x_udot),
@@ -142,7 +149,7 @@ impl ModelParams {
             ("m_qdot", self.m_qdot),
             ("n_rdot", self.n_rdot),
         ] {
-            error::finite(name, v)?;
+            error::in_range(name, v, -MAX_INERTIA, MAX_INERTIA)?;
         }
         for (name, v) in [
             ("x_u", self.x_u),
@@ -158,7 +165,7 @@ impl ModelParams {
             ("m_qq", self.m_qq),
             ("n_rr", self.n_rr),
         ] {
-            error::non_negative(name, v)?;
+            error::non_negative(name, v, MAX_DAMPING)?;
         }
         // The effective inertia (rigid body minus added mass) must be positive.
         for (name, v) in [

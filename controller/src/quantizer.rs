@@ -61,13 +61,17 @@ impl Default for QuantizerSettings {
     }
 }
 
+/// Bound of a channel's full scale (and so of `xmin`): the ladder's level
+/// count grows with its logarithm, so this only keeps the numbers finite.
+const MAX_FULL_SCALE: f64 = 1e9;
+
 impl QuantizerSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        error::positive("xmin", self.xmin)?;
+        error::positive("xmin", self.xmin, MAX_FULL_SCALE)?;
         error::in_open_range("delta", self.delta, 0.0, 1.0)?;
         for (i, &fs) in self.full_scale.iter().enumerate() {
             let field = format!("full_scale[{i}]");
-            error::positive(&field, fs)?;
+            error::positive(&field, fs, MAX_FULL_SCALE)?;
             if fs <= self.xmin {
                 return Err(ConfigError::new(
                     field,

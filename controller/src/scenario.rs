@@ -20,7 +20,8 @@ use serde::{Deserialize, Serialize};
 pub struct Scenario {
     /// Case number reported in summaries (1: no disturbance, 2: current) (default 1).
     pub case: u8,
-    /// Simulated time, s (default 20), in [0.01, 86400] and at most `MAX_STEPS` ticks.
+    /// Simulated time, s (default 20), in [0.01, 86400]: a whole number of ticks
+    /// `controller.nmpc.dt`, from one to `MAX_STEPS`.
     pub duration: f64,
     /// UUV initial state `[x, y, z, psi, u, v, w, r]` (default 0); positions within 1e4 m,
     /// heading within 100 rad, velocities within 10 m/s and 10 rad/s.
@@ -77,15 +78,31 @@ impl Scenario {
             ));
         }
         error::in_range("duration", self.duration, 0.01, 86_400.0)?;
+        // The period first: the step count below divides by it.
+        self.controller
+            .validate()
+            .map_err(|e| e.within("controller"))?;
         let steps = self.duration / self.dt();
-        if steps > MAX_STEPS as f64 {
+        let whole = steps.round();
+        let problem = if whole < 1.0 {
+            Some("less than one tick".to_string())
+        } else if (steps - whole).abs() > 1e-9 * whole {
+            Some(format!("not a whole number of ticks ({steps})"))
+        } else if whole > MAX_STEPS as f64 {
+            Some(format!(
+                "{whole:.0} ticks; at most {MAX_STEPS} (the run keeps a log of every tick)"
+            ))
+        } else {
+            None
+        };
+        if let Some(problem) = problem {
             return Err(ConfigError::new(
                 "duration",
                 format!(
-                    "{} s at controller.nmpc.dt = {} s is {steps:.0} steps; at most {MAX_STEPS} \
-                     (the run keeps a log of every tick)",
-                    self.duration,
-                    self.dt()
+                    "must be k * controller.nmpc.dt = k * {} s with k in [1, {MAX_STEPS}]; \
+                     {} s is {problem}",
+                    self.dt(),
+                    self.duration
                 ),
             ));
         }
@@ -100,10 +117,7 @@ impl Scenario {
         }
         error::in_range("current_moment", self.current_moment, -1e4, 1e4)?;
         self.dock.validate().map_err(|e| e.within("dock"))?;
-        self.link.validate().map_err(|e| e.within("link"))?;
-        self.controller
-            .validate()
-            .map_err(|e| e.within("controller"))
+        self.link.validate().map_err(|e| e.within("link"))
     }
 
     pub fn dt(&self) -> f64 {

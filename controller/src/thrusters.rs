@@ -34,11 +34,11 @@ pub struct ThrusterParams {
     pub chi: f64,
     /// Tilt of the vertical thrusters from the heave axis, rad (default 0), in [0, pi/2).
     pub beta: f64,
-    /// Lateral spacing of the horizontal thrusters, m (default 0.4).
+    /// Lateral spacing of the horizontal thrusters, m (default 0.4), in (0, 100].
     pub a: f64,
-    /// Longitudinal spacing of the horizontal thrusters, m (default 0.8).
+    /// Longitudinal spacing of the horizontal thrusters, m (default 0.8), in (0, 100].
     pub b: f64,
-    /// Largest force of one thruster, N (default 500).
+    /// Largest force of one thruster, N (default 500), in (0, 1e6].
     pub u_max: f64,
 }
 
@@ -65,9 +65,9 @@ impl ThrusterParams {
                 format!("must be in [0, {FRAC_PI_2}), got {}", self.beta),
             ));
         }
-        error::positive("a", self.a)?;
-        error::positive("b", self.b)?;
-        error::positive("u_max", self.u_max)
+        error::positive("a", self.a, 100.0)?;
+        error::positive("b", self.b, 100.0)?;
+        error::positive("u_max", self.u_max, 1e6)
     }
 
     /// Moment arm of the horizontal thrusters about the yaw axis, m:

@@ -46,7 +46,7 @@ impl Default for TriggerSettings {
 
 impl TriggerSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        error::positive("sigma", self.sigma)?;
+        error::positive("sigma", self.sigma, 1e6)?;
         error::in_open_range("gamma", self.gamma, 0.0, 1.0)
     }
 }

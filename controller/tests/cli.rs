@@ -80,6 +80,54 @@ fn bad_scenario_files_fail_naming_the_field() {
             "[controller.nmpc]\nq = [1e3, 2e3, 1e3, 0.0, 1e2, 1e2, 1e2, 1e2]\n",
             "controller.nmpc.q[3]",
         ),
+        // Fewer than one tick: it ran zero steps and reported success.
+        (
+            "zero.toml",
+            "duration = 0.01\n[controller.nmpc]\ndt = 1.0\n",
+            "invalid `duration`: must be k * controller.nmpc.dt = k * 1 s",
+        ),
+        // Not a whole number of ticks: 0.015 s ran as 0.02 s.
+        (
+            "frac.toml",
+            "duration = 0.015\n",
+            "not a whole number of ticks",
+        ),
+        // The period is named, not the duration it divides.
+        (
+            "dt.toml",
+            "[controller.nmpc]\ndt = 0.0\n",
+            "invalid `controller.nmpc.dt`: must be in [0.0001, 1], got 0",
+        ),
+        (
+            "nan.toml",
+            "duration = nan\n",
+            "invalid `duration`: must be in [0.01, 86400], got NaN",
+        ),
+        // Unbounded, 1e5 s took 33 s to plan and 1e300 gave NaN in the results.
+        (
+            "td.toml",
+            "[controller.planner]\ntd = 1e5\n",
+            "invalid `controller.planner.td`: must be in (0, 3600], got 100000",
+        ),
+        // Unbounded, every solve failed.
+        (
+            "umax.toml",
+            "[controller.thrusters]\nu_max = 1e300\n",
+            "invalid `controller.thrusters.u_max`: must be in (0, 1000000], got 1e300",
+        ),
+        // JSON errors name the field (serde_json's message alone does not) and keep
+        // the position.
+        (
+            "neg.json",
+            r#"{"controller": {"nmpc": {"horizon": -1}}}"#,
+            "`controller.nmpc.horizon`: invalid value: integer `-1`, expected usize at line 1",
+        ),
+        // An array was taken as the struct's fields in order, and ran.
+        (
+            "arr.json",
+            "[2, 2.0]",
+            "the top level must be an object of settings, got an array",
+        ),
     ] {
         let (ok, err, wrote) = dock_with(file, text);
         assert!(!ok, "{file} was accepted");
@@ -291,4 +339,59 @@ fn readme_scenario_files_run() {
             "README's scenario file {i} fails:\n{text}\n{stderr}"
         );
     }
+}
+
+/// `COMMAND --help` prints the usage (it was "--help needs a value", status 2).
+#[test]
+fn help_after_a_command_prints_the_usage() {
+    for command in ["plan", "dock", "sweep", "study", "reliability"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_etqmpc"))
+            .args([command, "--help"])
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{command}: {o:?}");
+        assert!(
+            stdout.contains(&format!("etqmpc {command}")),
+            "{command}: {stdout}"
+        );
+    }
+}
+
+/// An `--out` that cannot be written fails before the run, not after it (a
+/// Monte Carlo run was lost to a typo).
+#[test]
+fn an_unwritable_out_fails_before_the_run() {
+    for command in ["dock", "sweep", "study", "reliability"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_etqmpc"))
+            .args([command, "--out", "/dev/null/out"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{command}: {stderr}");
+        assert!(
+            stderr.contains("--out /dev/null/out: cannot write there"),
+            "{command}: {stderr}"
+        );
+        // Each command announces its run on stdout first thing.
+        assert!(o.stdout.is_empty(), "{command} started its run");
+    }
+}
+
+/// A closed stdout (`etqmpc dock ... | head -1`) panicked in `println!` and lost
+/// the results; the run now goes on and writes them.
+#[test]
+fn a_closed_stdout_loses_nothing() {
+    let out = tmp("closed-stdout").join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_etqmpc"))
+        .args(["dock", "--controller", "bsc", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("bsc.csv").exists() && out.join("summary.json").exists());
 }

@@ -1,15 +1,7 @@
 //! `etqmpc`: plan, run and compare the docking controllers of the paper.
 //!
-//! ```text
-//! etqmpc plan  --case 1|2 [--config FILE]
-//! etqmpc dock  --case 1|2 [--controller etqmpc|mpc|bsc|all] [--config FILE]
-//!              [--frame absolute|dock_relative|error] [--exact] --out DIR
-//! etqmpc sweep --case 1|2 --sigma 0.001,0.002,... [--config FILE] --out DIR
-//! etqmpc study --case 1|2 [--config FILE] --out DIR
-//! etqmpc reliability [--case 1|2] [--seeds N] [--first-seed S] [--controllers etqmpc,mpc]
-//!              [--loss P1,P2,...] [--latency L1,L2,...] [--burst MEAN:LENGTH|none]
-//!              [--bandwidth B1,B2,...|none] [--config FILE] --out DIR
-//! ```
+//! Commands `plan`, `dock`, `sweep`, `study` and `reliability`; `etqmpc help`
+//! prints their options ([`USAGE`]).
 
 use controller::config::load_scenario_for_case;
 use controller::docking::ControllerKind;
@@ -27,17 +19,36 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// `println!` that ignores a closed stdout (`etqmpc dock ... | head -1`), where
+/// `println!` panics: the run goes on and writes its files.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` likewise.
+macro_rules! put {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 const USAGE: &str = "usage:
-  etqmpc plan  --case 1|2 [--config FILE]
-  etqmpc dock  --case 1|2 [--controller etqmpc|mpc|bsc|all] [--config FILE]
+  etqmpc plan  [--case 1|2] [--config FILE]
+  etqmpc dock  [--case 1|2] [--controller etqmpc|mpc|bsc|all] [--config FILE]
                [--frame absolute|dock_relative|error] [--exact] --out DIR
-  etqmpc sweep --case 1|2 --sigma S1,S2,... [--config FILE] --out DIR
-  etqmpc study --case 1|2 [--config FILE] --out DIR
+  etqmpc sweep [--case 1|2] [--sigma S1,S2,...] [--config FILE] --out DIR
+  etqmpc study [--case 1|2] [--config FILE] --out DIR
   etqmpc reliability [--case 1|2] [--seeds N] [--first-seed S] [--controllers etqmpc,mpc]
                [--loss P1,P2,...] [--latency L1,L2,...] [--burst MEAN:LENGTH|none]
                [--bandwidth B1,B2,...|none] [--config FILE] --out DIR
-    (defaults: case 2, 100 seeds from 1, loss 0,0.1,0.3 x latency 0,0.2,0.5,
-     burst 0.1:50, bandwidth 14000,5400)";
+  etqmpc help | --help | COMMAND --help
+    (defaults: case 1, or the file's `case`; dock: --controller all;
+     sweep: --sigma 0.001,0.002,0.006,0.01,0.02; reliability: case 2, 100 seeds from 1,
+     loss 0,0.1,0.3 x latency 0,0.2,0.5, burst 0.1:50, bandwidth 14000,5400)";
 
 /// Parsed command line: the subcommand and its `--flag value` options.
 struct Args {
@@ -147,15 +158,30 @@ fn parse_frame(f: &str) -> Result<QuantFrame, String> {
     }
 }
 
+/// Create `--out` and make sure a file can be written there, before the run:
+/// a bad path found after a Monte Carlo run would lose it.
+fn prepare_out_dir(out: &Path) -> Result<(), String> {
+    let cannot = |e: std::io::Error| format!("--out {}: cannot write there: {e}", out.display());
+    std::fs::create_dir_all(out).map_err(cannot)?;
+    let probe = out.join(".etqmpc-write-check");
+    std::fs::write(&probe, b"").map_err(cannot)?;
+    std::fs::remove_file(&probe).map_err(cannot)
+}
+
 fn main() -> ExitCode {
+    // `etqmpc dock --help` asks for the usage, not for a value of `--help`.
+    if std::env::args().skip(1).any(|a| a == "--help" || a == "-h") {
+        say!("{USAGE}");
+        return ExitCode::SUCCESS;
+    }
     let result = parse_args().and_then(|args| match args.command.as_str() {
         "plan" => cmd_plan(&args),
         "dock" => cmd_dock(&args),
         "sweep" => cmd_sweep(&args),
         "study" => cmd_study(&args),
         "reliability" => cmd_reliability(&args),
-        "-h" | "--help" | "help" => {
-            println!("{USAGE}");
+        "help" => {
+            say!("{USAGE}");
             Ok(())
         }
         other => Err(format!("unknown command `{other}`")),
@@ -175,18 +201,19 @@ fn cmd_plan(args: &Args) -> Result<(), String> {
     let x0 = controller::State::from(s.uuv0);
     let plan = DockingPlan::plan(&s.controller.planner, &x0, &s.dock).map_err(|e| e.to_string())?;
     let sum = plan.summary();
-    println!("Case {} docking reference (SPEC §4, §9)", s.case);
-    println!(
+    say!("Case {} docking reference (SPEC §4, §9)", s.case);
+    say!(
         "  straight-line distance  {:8.3} m",
         sum.straight_line_distance
     );
-    println!("  path length             {:8.3} m", sum.path_length);
-    println!(
+    say!("  path length             {:8.3} m", sum.path_length);
+    say!(
         "  peak reference speed    {:8.3} m/s at t = {:.2} s",
-        sum.peak_speed, sum.peak_speed_time
+        sum.peak_speed,
+        sum.peak_speed_time
     );
-    println!("  docking time Td         {:8.3} s", sum.duration);
-    println!("  snap cost               {:8.3e}", plan.snap_cost());
+    say!("  docking time Td         {:8.3} s", sum.duration);
+    say!("  snap cost               {:8.3e}", plan.snap_cost());
     Ok(())
 }
 
@@ -217,14 +244,14 @@ fn cmd_dock(args: &Args) -> Result<(), String> {
         })?;
         vec![(k, exact)]
     };
-    println!(
+    prepare_out_dir(&out)?;
+    say!(
         "Case {}: running {} controller run(s) of {} steps ...",
         s.case,
         jobs.len(),
         s.steps()
     );
     let runs = run_all(&s, &jobs)?;
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut controllers = serde_json::Map::new();
     for r in &runs {
         let path = out.join(format!("{}.csv", r.label()));
@@ -243,7 +270,7 @@ fn cmd_dock(args: &Args) -> Result<(), String> {
     });
     write_json(&out.join("summary.json"), &summary)?;
     print_tables(s.case, &runs);
-    println!("wrote {}", out.display());
+    say!("wrote {}", out.display());
     Ok(())
 }
 
@@ -272,30 +299,30 @@ fn write_json(path: &Path, v: &Value) -> Result<(), String> {
 
 fn print_tables(case: u8, runs: &[Run]) {
     let table = if case == 1 { 1 } else { 2 };
-    println!("\nTable {table} (Case {case}): MSE per channel, ours beside the paper's");
-    print!("{:<14}", "controller");
+    say!("\nTable {table} (Case {case}): MSE per channel, ours beside the paper's");
+    put!("{:<14}", "controller");
     for n in STATE_NAMES {
-        print!("{n:>11}");
+        put!("{n:>11}");
     }
-    println!();
+    say!();
     for r in runs {
-        print!("{:<14}", r.label());
+        put!("{:<14}", r.label());
         for n in STATE_NAMES {
-            print!("{:>11.3e}", r.metrics.mse[n]);
+            put!("{:>11.3e}", r.metrics.mse[n]);
         }
-        println!();
+        say!();
         if !r.exact {
             if let Some(p) = paper::mse(case, r.kind.as_str()) {
-                print!("{:<14}", "  paper");
+                put!("{:<14}", "  paper");
                 for v in p {
-                    print!("{v:>11.3e}");
+                    put!("{v:>11.3e}");
                 }
-                println!();
+                say!();
             }
         }
     }
-    println!("\nTable 3 (Case {case}): solves, final errors, thrust");
-    println!(
+    say!("\nTable 3 (Case {case}): solves, final errors, thrust");
+    say!(
         "{:<14}{:>8}{:>8}{:>12}{:>12}{:>10}{:>10}{:>9}{:>12}",
         "controller",
         "solves",
@@ -318,7 +345,7 @@ fn print_tables(case: u8, runs: &[Run]) {
         } else {
             paper::solves(case, r.kind.as_str())
         };
-        println!(
+        say!(
             "{:<14}{:>8}{:>8}{:>12.2e}{:>12.2e}{:>10.1}{:>10}{:>9}{:>12.0}",
             r.label(),
             m.solves,
@@ -341,7 +368,7 @@ fn print_tables(case: u8, runs: &[Run]) {
             let ours = (mpc as f64 / et as f64 - 1.0) * 100.0;
             let p =
                 paper::solves(case, "etqmpc").map_or(0.0, |e| (2000.0 / e as f64 - 1.0) * 100.0);
-            println!("computing improvement (solves_mpc / solves_etqmpc - 1): ours {ours:.1} %, paper {p:.1} %");
+            say!("computing improvement (solves_mpc / solves_etqmpc - 1): ours {ours:.1} %, paper {p:.1} %");
         }
     }
 }
@@ -375,9 +402,9 @@ fn cmd_sweep(args: &Args) -> Result<(), String> {
             s
         })
         .collect();
-    println!("sweeping sigma over {sigmas:?} (Case {}) ...", base.case);
+    prepare_out_dir(&out)?;
+    say!("sweeping sigma over {sigmas:?} (Case {}) ...", base.case);
     let runs = run_scenarios(&scenarios, ControllerKind::Etqmpc)?;
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let rows: Vec<Value> = sigmas
         .iter()
         .zip(&runs)
@@ -392,17 +419,22 @@ fn cmd_sweep(args: &Args) -> Result<(), String> {
         &out.join("sweep.json"),
         &json!({"case": base.case, "rows": rows}),
     )?;
-    println!(
+    say!(
         "{:>9}{:>8}{:>14}{:>14}",
-        "sigma", "solves", "pos MSE", "vel MSE"
+        "sigma",
+        "solves",
+        "pos MSE",
+        "vel MSE"
     );
     for (sigma, r) in sigmas.iter().zip(&runs) {
-        println!(
+        say!(
             "{sigma:>9}{:>8}{:>14.3e}{:>14.3e}",
-            r.metrics.solves, r.metrics.mse_position_mean, r.metrics.mse_velocity_mean
+            r.metrics.solves,
+            r.metrics.mse_position_mean,
+            r.metrics.mse_velocity_mean
         );
     }
-    println!("wrote {}", out.join("sweep.json").display());
+    say!("wrote {}", out.join("sweep.json").display());
     Ok(())
 }
 
@@ -437,7 +469,8 @@ fn cmd_study(args: &Args) -> Result<(), String> {
     let mut s = base.clone();
     s.controller.trigger.weight = TriggerWeight::Terminal;
     variants.push(("trigger_weight W=P".into(), s));
-    println!(
+    prepare_out_dir(&out)?;
+    say!(
         "study: {} variants x (etqmpc, mpc), Case {} ...",
         variants.len(),
         base.case
@@ -445,16 +478,22 @@ fn cmd_study(args: &Args) -> Result<(), String> {
     let scenarios: Vec<Scenario> = variants.iter().map(|v| v.1.clone()).collect();
     let et = run_scenarios(&scenarios, ControllerKind::Etqmpc)?;
     let mpc = run_scenarios(&scenarios, ControllerKind::Mpc)?;
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    println!(
+    say!(
         "{:<22}{:>10}{:>8}{:>12}{:>12}{:>12}{:>12}{:>10}",
-        "variant", "ctrl", "solves", "pos MSE", "vel MSE", "pos err m", "TV(U) N", "bits/s"
+        "variant",
+        "ctrl",
+        "solves",
+        "pos MSE",
+        "vel MSE",
+        "pos err m",
+        "TV(U) N",
+        "bits/s"
     );
     let mut rows = Vec::new();
     for ((name, _), (e, m)) in variants.iter().zip(et.iter().zip(&mpc)) {
         for r in [e, m] {
             let x = &r.metrics;
-            println!(
+            say!(
                 "{:<22}{:>10}{:>8}{:>12.3e}{:>12.3e}{:>12.2e}{:>12.3e}{:>10.0}",
                 name,
                 r.kind.as_str(),
@@ -472,7 +511,7 @@ fn cmd_study(args: &Args) -> Result<(), String> {
         &out.join("study.json"),
         &json!({"case": base.case, "rows": rows}),
     )?;
-    println!("wrote {}", out.join("study.json").display());
+    say!("wrote {}", out.join("study.json").display());
     Ok(())
 }
 
@@ -604,7 +643,8 @@ fn cmd_reliability(args: &Args) -> Result<(), String> {
         .map(|c| if c.deterministic() { 1 } else { seeds })
         .sum::<u64>()
         * kinds.len() as u64;
-    println!(
+    prepare_out_dir(&out)?;
+    say!(
         "reliability: Case {}, {} link settings x {} controller(s), {} seed(s) each (1 for \
          a setting without randomness): {runs} runs ...",
         base.case,
@@ -615,7 +655,6 @@ fn cmd_reliability(args: &Args) -> Result<(), String> {
     let started = std::time::Instant::now();
     let cells = monte_carlo(&base, &cases, &kinds, seed0, seeds).map_err(|e| e.to_string())?;
     let wall = started.elapsed().as_secs_f64();
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     write_json(
         &out.join("reliability.json"),
         &json!({
@@ -632,7 +671,7 @@ fn cmd_reliability(args: &Args) -> Result<(), String> {
             "cells": cells,
         }),
     )?;
-    println!(
+    say!(
         "\n{:<44}{:>8}{:>6}{:>9}{:>11}{:>11}{:>11}{:>9}{:>9}{:>7}",
         "link",
         "ctrl",
@@ -646,7 +685,7 @@ fn cmd_reliability(args: &Args) -> Result<(), String> {
         "s/run"
     );
     for c in &cells {
-        println!(
+        say!(
             "{:<44}{:>8}{:>6}{:>8.0}%{:>9.1}mm{:>9.1}mm{:>7.1}cm/s{:>9.0}{:>9.0}{:>7.1}",
             c.case,
             c.controller,
@@ -660,7 +699,7 @@ fn cmd_reliability(args: &Args) -> Result<(), String> {
             c.seconds_per_run
         );
     }
-    println!(
+    say!(
         "wall {wall:.0} s; wrote {}",
         out.join("reliability.json").display()
     );

@@ -15,7 +15,9 @@ pub enum QpSolverKind {
     Clarabel,
 }
 
-/// NMPC problem and SQP solver settings.
+/// NMPC problem and SQP solver settings. Weights and slack penalties lie in
+/// `(0, 1e12]` (`[0, 1e12]` where 0 switches a term off), the velocity box in
+/// `(0, 100]`, the tightening's `d` in `[0, 1e6]` and `H` in `(0, 1e6]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NmpcSettings {
@@ -194,18 +196,19 @@ impl NmpcSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
         error::int_in_range("horizon", self.horizon, 1, MAX_HORIZON)?;
         error::in_range("dt", self.dt, 1e-4, 1.0)?;
-        error::all_positive("q", &self.q)?;
-        error::all_positive("r", &self.r)?;
-        error::all_positive("p", &self.p)?;
-        error::all_non_negative("s", &self.s)?;
-        error::all_positive("velocity_bounds", &self.velocity_bounds)?;
-        error::positive("terminal_eps2", self.terminal_eps2)?;
-        error::non_negative("terminal_slack_linear", self.terminal_slack_linear)?;
-        error::positive("terminal_slack_quadratic", self.terminal_slack_quadratic)?;
-        error::non_negative("box_slack_linear", self.box_slack_linear)?;
-        error::positive("box_slack_quadratic", self.box_slack_quadratic)?;
-        error::non_negative("disturbance_bound", self.disturbance_bound)?;
-        error::positive("lipschitz", self.lipschitz)?;
+        use error::MAX_WEIGHT as W;
+        error::all_positive("q", &self.q, W)?;
+        error::all_positive("r", &self.r, W)?;
+        error::all_positive("p", &self.p, W)?;
+        error::all_non_negative("s", &self.s, W)?;
+        error::all_positive("velocity_bounds", &self.velocity_bounds, 100.0)?;
+        error::positive("terminal_eps2", self.terminal_eps2, W)?;
+        error::non_negative("terminal_slack_linear", self.terminal_slack_linear, W)?;
+        error::positive("terminal_slack_quadratic", self.terminal_slack_quadratic, W)?;
+        error::non_negative("box_slack_linear", self.box_slack_linear, W)?;
+        error::positive("box_slack_quadratic", self.box_slack_quadratic, W)?;
+        error::non_negative("disturbance_bound", self.disturbance_bound, 1e6)?;
+        error::positive("lipschitz", self.lipschitz, 1e6)?;
         error::in_range("kkt_tol", self.kkt_tol, 1e-14, 1.0)?;
         error::int_in_range("max_iter", self.max_iter, 1, 1000)?;
         error::in_range("qp_tol", self.qp_tol, 1e-14, 1e-3)?;

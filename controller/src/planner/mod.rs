@@ -114,15 +114,15 @@ pub struct PlannerSettings {
     pub segments: usize,
     /// Degree n of each segment (default 7), in [7, 15].
     pub degree: usize,
-    /// Docking time Td, s (default 15).
+    /// Docking time Td, s (default 15), in (0, 3600].
     pub td: f64,
-    /// Bound on |xdot_d|, |ydot_d|, |zdot_d|, m/s (default 2).
+    /// Bound on |xdot_d|, |ydot_d|, |zdot_d|, m/s (default 2), in (0, 100].
     pub v_max: f64,
-    /// Bound on |psidot_d|, rad/s (default 0.5).
+    /// Bound on |psidot_d|, rad/s (default 0.5), in (0, 100].
     pub psi_rate_max: f64,
-    /// Bound on the x, y, z reference accelerations, m/s^2 (default 1).
+    /// Bound on the x, y, z reference accelerations, m/s^2 (default 1), in (0, 1000].
     pub a_max: f64,
-    /// Bound on the reference yaw acceleration, rad/s^2 (default 1).
+    /// Bound on the reference yaw acceleration, rad/s^2 (default 1), in (0, 1000].
     pub psi_acc_max: f64,
     /// Optional safe-corridor box per segment (default none); exactly `segments` boxes.
     pub corridors: Option<Vec<Corridor>>,
@@ -157,11 +157,12 @@ impl PlannerSettings {
                 ),
             ));
         }
-        error::positive("td", self.td)?;
-        error::positive("v_max", self.v_max)?;
-        error::positive("psi_rate_max", self.psi_rate_max)?;
-        error::positive("a_max", self.a_max)?;
-        error::positive("psi_acc_max", self.psi_acc_max)?;
+        // An hour: the reference's summary samples it every millisecond.
+        error::positive("td", self.td, 3600.0)?;
+        error::positive("v_max", self.v_max, 100.0)?;
+        error::positive("psi_rate_max", self.psi_rate_max, 100.0)?;
+        error::positive("a_max", self.a_max, 1000.0)?;
+        error::positive("psi_acc_max", self.psi_acc_max, 1000.0)?;
         if let Some(boxes) = &self.corridors {
             if boxes.len() != self.segments {
                 return Err(ConfigError::new(
