@@ -14,19 +14,22 @@ cross-tool section; the exit status is 1 if a tie fails.
 """
 
 import argparse
+import csv
 import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from plant_mujoco.checks import prepare_output
+from plant_mujoco.trajectory import numeric_rows
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ecos_closed_loop  # noqa: E402
 import fmpy_closed_loop  # noqa: E402
 import libcosim_closed_loop  # noqa: E402
 import ssp_closed_loop  # noqa: E402
-from fmpy_closed_loop import DEFAULT_FMU_DIR  # noqa: E402
+from fmpy_closed_loop import DEFAULT_FMU_DIR, STATE, Result, argument, fmu_paths  # noqa: E402
 
 CASE = 1
 
@@ -73,17 +76,41 @@ def tie(a, b, why):
             "max_state_diff": dx, "max_thrust_diff_N": du, "why": why}
 
 
+def read_rust_csv(path, steps=None):
+    """The first `steps` rows (all by default) of an `etqmpc dock` CSV (t, x..r, ..., u1..u6)
+    as a Result: the state and the thrust per row (x_end the last row's state). Rust writes
+    the shortest decimal that reads back to the same double, so the values are exact. A file
+    that is not such a CSV raises ValueError naming the file (and line and column)."""
+    u_names = [f"u{i}" for i in range(1, 7)]
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, [])
+        missing = [n for n in ["t", *STATE, *u_names] if n not in header]
+        if missing:
+            raise ValueError(f"{path}: not an `etqmpc dock` CSV: no column {', '.join(missing)}")
+        data = numeric_rows(path, reader, header, finite=False)[:steps]
+    x = data[:, [header.index(n) for n in STATE]]
+    u = data[:, [header.index(n) for n in u_names]]
+    return Result(data[:, header.index("t")], x, u, x[-1], 0.0)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, type=Path, help="folder for crosstool.json")
-    p.add_argument("--fmu-dir", default=str(DEFAULT_FMU_DIR))
-    p.add_argument("--ssp", default=str(ssp_closed_loop.DEFAULT_SSP))
-    p.add_argument("--rust-csv", type=Path, default=None,
+    # Every input is checked here and --out below, before the runs: a mistake found when
+    # the results are compared or written would lose them.
+    p.add_argument("--fmu-dir", type=argument(fmu_paths), default=str(DEFAULT_FMU_DIR))
+    p.add_argument("--ssp", type=argument(ssp_closed_loop.check_ssp), default=str(ssp_closed_loop.DEFAULT_SSP))
+    p.add_argument("--rust-csv", type=argument(read_rust_csv), default=None,
                    help="an `etqmpc dock --case 1` CSV (ETQMPC) to tie the Gauss-Seidel run to")
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     a = p.parse_args(argv)
     if not 0.01 <= a.duration <= 600.0:
         p.error(f"--duration: needs a number in [0.01, 600] s, got {a.duration}")
+    try:
+        prepare_output(a.out, "--out", folder=True)
+    except ValueError as e:
+        p.error(str(e))
     results, table = {}, {}
     for name, tool, order, go in runs(a.fmu_dir, a.ssp, a.duration):
         t0 = time.perf_counter()
@@ -97,9 +124,8 @@ def main(argv=None):
         steps = len(results["fmpy_gauss_seidel"].t)
         ties["fmpy_gauss_seidel=rust"] = {
             "run": "fmpy_gauss_seidel", "reference": str(a.rust_csv),
-            **tie(results["fmpy_gauss_seidel"], fmpy_closed_loop.read_rust_csv(a.rust_csv, steps),
+            **tie(results["fmpy_gauss_seidel"], read_rust_csv(a.rust_csv, steps),
                   "the in-process order of `etqmpc dock`")}
-    a.out.mkdir(parents=True, exist_ok=True)
     doc = {"case": CASE, "duration_s": a.duration, "runs": table, "ties": ties}
     (a.out / "crosstool.json").write_text(json.dumps(doc, indent=2) + "\n")
     for name, row in table.items():

@@ -9,7 +9,6 @@ fixed-step algorithm does. The tests in tests/python/test_fmu_*.py import this m
 """
 
 import argparse
-import csv
 import math
 import sys
 from dataclasses import dataclass, field
@@ -150,17 +149,6 @@ def run(fmu_dir, case=1, duration=20.0, h=0.01, jacobi=False, moving_dock=True, 
 DEFAULT_FMU_DIR = Path(__file__).resolve().parents[2] / "target" / "fmu"
 
 
-def read_rust_csv(path, steps=None):
-    """The first `steps` rows (all by default) of an `etqmpc dock` CSV (t, x..r, ..., u1..u6)
-    as a Result: the state and the thrust per row (x_end the last row's state). Rust writes
-    the shortest decimal that reads back to the same double, so the values are exact."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))[:steps]
-    x = np.array([[float(r[n]) for n in STATE] for r in rows])
-    u = np.array([[float(r[f"u{i}"]) for i in range(1, 7)] for r in rows])
-    return Result(np.array([float(r["t"]) for r in rows]), x, u, x[-1], 0.0)
-
-
 def fmu_paths(fmu_dir):
     """The two FMUs in `fmu_dir` by instance (`controller`, `plant`), checked to exist: a
     missing file crashes libcosim, and ecos's message would not say which file it was."""
@@ -168,8 +156,22 @@ def fmu_paths(fmu_dir):
     paths = {"controller": fmu_dir / "etqmpc.fmu", "plant": fmu_dir / "uuv_plant.fmu"}
     for p in paths.values():
         if not p.is_file():
-            raise FileNotFoundError(f"{p}: run `make fmu` first")
+            raise FileNotFoundError(f"{p}: no such file (run `make fmu` first)")
     return paths
+
+
+def argument(check):
+    """An argparse type that runs `check(text)` when the command line is parsed, before any
+    run: its OSError or ValueError becomes the flag's error (exit status 2, no traceback)."""
+
+    def parse(text):
+        try:
+            check(text)
+        except (OSError, ValueError) as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+        return text
+
+    return parse
 
 
 def engine_main(doc, tool, run_loop, argv=None):
@@ -177,7 +179,7 @@ def engine_main(doc, tool, run_loop, argv=None):
     `run_loop(fmu_dir, case=...)` returns a Result."""
     p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--case", type=int, choices=(1, 2), default=1)
-    p.add_argument("--fmu-dir", default=str(DEFAULT_FMU_DIR))
+    p.add_argument("--fmu-dir", type=argument(fmu_paths), default=str(DEFAULT_FMU_DIR))
     a = p.parse_args(argv)
     r = run_loop(a.fmu_dir, case=a.case)
     print(f"{tool} closed loop, Case {a.case}: final docking error {100 * r.docking_error():.2f} cm, "
@@ -189,12 +191,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--case", type=int, choices=(1, 2), default=1)
     p.add_argument("--jacobi", action="store_true", help="Jacobi order (libcosim's) instead of Gauss-Seidel")
-    p.add_argument("--fmu-dir", default=str(DEFAULT_FMU_DIR))
+    p.add_argument("--fmu-dir", type=argument(fmu_paths), default=str(DEFAULT_FMU_DIR))
     a = p.parse_args(argv)
-    for name in ("etqmpc.fmu", "uuv_plant.fmu"):
-        if not (Path(a.fmu_dir) / name).is_file():
-            print(f"{a.fmu_dir}/{name} not found: run `make fmu` first", file=sys.stderr)
-            return 2
     r = run(a.fmu_dir, case=a.case, jacobi=a.jacobi)
     order = "Jacobi" if a.jacobi else "Gauss-Seidel"
     print(f"fmpy closed loop, Case {a.case}, {order}, h = 0.01 s, {len(r.t)} steps")

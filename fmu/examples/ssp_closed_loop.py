@@ -22,16 +22,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fmpy_closed_loop import STATE, THRUST, Result  # noqa: E402
+from fmpy_closed_loop import STATE, THRUST, Result, argument  # noqa: E402
 
 DEFAULT_SSP = Path(__file__).resolve().parents[2] / "target" / "fmu" / "docking.ssp"
 CASE2 = "resources/case2.ssv"
 
 
-def _check(ssp):
+def check_ssp(ssp):
     ssp = Path(ssp)
     if not ssp.is_file():  # libcosim would crash on a missing file
-        raise FileNotFoundError(f"{ssp}: run `make fmu` first")
+        raise FileNotFoundError(f"{ssp}: no such file (run `make fmu` first)")
     return ssp
 
 
@@ -46,7 +46,7 @@ def run_fmpy(ssp=DEFAULT_SSP, case=1, duration=20.0):
     """fmpy's SSP runner (validates the SSD against the SSP 1.0 schema first)."""
     from fmpy.ssp.simulation import simulate_ssp
 
-    ssp = _check(ssp)
+    ssp = check_ssp(ssp)
     params = case2_parameters(ssp) if case == 2 else None
     rows = simulate_ssp(str(ssp), stop_time=duration, step_size=0.01, parameter_set=params)
     # Row k: the connectors after step k. The state before step k is row k - 1's (the
@@ -66,7 +66,7 @@ def run_libcosim(ssp=DEFAULT_SSP, case=1, duration=20.0):
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosim_closed_loop import STEP_NS, step_and_record
 
-    ssp = _check(ssp)
+    ssp = check_ssp(ssp)
     log_output_level(CosimLogLevel.WARNING)  # its default, DEBUG, logs every FMI call
     execution = CosimExecution.from_ssp_file(str(ssp), step_size=STEP_NS)
     index = {s.name.decode(): s.index for s in execution.slave_infos()}
@@ -86,7 +86,7 @@ def run_ecos(ssp=DEFAULT_SSP, case=1, duration=20.0):
     from ecospy import EcosLib, EcosSimulation
     from ecos_closed_loop import STEP, step_and_record
 
-    ssp = _check(ssp)
+    ssp = check_ssp(ssp)
     EcosLib.set_log_level("warn")  # see ecos_closed_loop.py: errors show at "debug"
     with EcosSimulation(ssp_path=str(ssp), step_size=STEP) as sim:
         if case == 2:
@@ -105,7 +105,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tool", choices=tuple(RUNNERS), default="fmpy")
     p.add_argument("--case", type=int, choices=(1, 2), default=1)
-    p.add_argument("--ssp", default=str(DEFAULT_SSP))
+    p.add_argument("--ssp", type=argument(check_ssp), default=str(DEFAULT_SSP))
     a = p.parse_args(argv)
     r = RUNNERS[a.tool](a.ssp, case=a.case)
     print(f"{a.tool} from {Path(a.ssp).name}, Case {a.case}: final docking error "

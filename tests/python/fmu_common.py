@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmpy_closed_loop import read_rust_csv
+from crosstool import read_rust_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = ROOT / "target" / "fmu"

@@ -46,3 +46,21 @@ def test_a_tie_that_does_not_hold_is_reported(rust_csv, tmp_path):
     rust = ties.pop("fmpy_gauss_seidel=rust")
     assert not rust["bit_identical"] and rust["max_state_diff"] == 0.0 and 0.0 < rust["max_thrust_diff_N"] < 1e-9
     assert all(t["bit_identical"] for t in ties.values())
+
+
+@pytest.mark.parametrize("bad, names", [
+    (["--fmu-dir", "/nope"], ["argument --fmu-dir", "/nope/etqmpc.fmu"]),
+    (["--ssp", "/nope.ssp"], ["argument --ssp", "/nope.ssp"]),
+    (["--rust-csv", "/nope.csv"], ["argument --rust-csv", "/nope.csv"]),
+    (["--rust-csv", "NO_X"], ["argument --rust-csv", "no column x"]),
+    (["--out", "/dev/null/x"], ["--out /dev/null/x", "/dev/null is a file"]),
+])
+def test_a_bad_input_or_out_is_named_before_the_runs(tmp_path, run_main, monkeypatch, bad, names):
+    monkeypatch.setattr(crosstool, "runs", lambda *a: pytest.fail("ran before checking the inputs"))
+    no_x = tmp_path / "no_x.csv"
+    no_x.write_text("t,y\n0,1\n")
+    bad = [str(no_x) if v == "NO_X" else v for v in bad]
+    code, err = run_main(crosstool.main, ["--out", str(tmp_path / "out"), *bad])
+    assert code == 2 and "Traceback" not in err, err
+    for name in names:
+        assert name in err, err

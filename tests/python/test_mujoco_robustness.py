@@ -1,9 +1,13 @@
 """Determinism, and bad inputs or bad physics stop the run with a clear error."""
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from plant_mujoco import Plant, PlantConfig, PlantError, SceneConfig
+from plant_mujoco.master import DockRunConfig, LinkConfig
 
 
 def _run(fidelity, seconds=2.0, seed=3):
@@ -67,3 +71,24 @@ def test_mujoco_warning_becomes_plant_error(plant):
 def test_bad_scene_config_names_the_field(bad, field):
     with pytest.raises(ValueError, match=field):
         Plant(PlantConfig(scene=SceneConfig(**bad)))
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: SceneConfig(timestep="0.002"), "timestep must be a real number, got '0.002'"),
+    (lambda: SceneConfig(fluid_added_mass="no"), "fluid_added_mass must be True or False, got 'no'"),
+    (lambda: SceneConfig(current_ned=("a", 0, 0)), "current_ned must be a sequence of real numbers"),
+    (lambda: PlantConfig(max_speed="x"), "max_speed must be a real number, got 'x'"),
+    (lambda: PlantConfig(added_mass_iterations=True), "added_mass_iterations must be an integer, got True"),
+    (lambda: LinkConfig(seed=True), "link seed must be an integer, got True"),
+    (lambda: DockRunConfig(fmu=Path("x.fmu"), case=True), "case must be an integer, got True"),
+    (lambda: DockRunConfig(fmu=Path("x.fmu"), duration=True), "duration must be a real number, got True"),
+])
+def test_a_field_of_the_wrong_type_is_named(make, message):
+    # Before the range checks: numpy's TypeError for a string names no field, and True
+    # passes as 1 where an int or a float is expected.
+    with pytest.raises(ValueError, match=re.escape(message)):
+        make().validate()
+
+
+def test_numpy_numbers_are_numbers():
+    DockRunConfig(fmu=Path("x.fmu"), case=np.int64(2), duration=np.float64(5), current_ned=np.zeros(3)).validate()

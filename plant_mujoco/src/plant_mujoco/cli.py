@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import prepare_output
 from .hov import HovMotion
 from .open_loop import run_open_loop, text_progress
 from .plant import Plant, PlantConfig, PlantError
@@ -38,13 +39,17 @@ def vector(n: int, bound: float, unit: str):
 
 
 def bounded(lo: float, hi: float, unit: str, kind=float):
+    # Integer bounds print exactly (:g would give 2.14748e+09 for 2**31 - 1).
+    allowed = f"an integer in [{lo}, {hi}]" if kind is int else f"a number in [{lo:g}, {hi:g}]"
+    allowed += f" {unit}" if unit else ""
+
     def parse(text: str):
         try:
             v = kind(text)
         except ValueError:
             v = None
         if v is None or not math.isfinite(v) or not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"needs a number in [{lo:g}, {hi:g}] {unit}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"needs {allowed}, got {text!r}")
         return v
 
     return parse
@@ -144,12 +149,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _open_loop(args: argparse.Namespace) -> int:
     t, thrust = read_thrust_csv(args.thrust)
+    prepare_output(args.out, "--out", folder=False)
     scene = SceneConfig(fidelity=args.fidelity, timestep=args.timestep, current_ned=args.current)
     plant = Plant(PlantConfig(scene=scene))
     hov = HovMotion(pose0=args.hov_pose, body_velocity=args.hov_velocity)
     rows = run_open_loop(plant, thrust, float(t[1] - t[0]), np.array(args.state0), hov,
                          progress=None if args.quiet else text_progress)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     write_trajectory_csv(args.out, rows)
     return 0
 
@@ -158,7 +163,13 @@ def _render(args: argparse.Namespace) -> int:
     from .render import docking_samples, render_frames
 
     samples = docking_samples(read_trajectory_csv(args.trajectory))
+    prepare_output(args.out, "--out", folder=True)
     plant = Plant(PlantConfig(scene=SceneConfig(fidelity=args.fidelity)))
+    # The cameras are the model's: known once it is built, so checked here, not by argparse.
+    model = plant.physics.model
+    cameras = [model.id2name(i, "camera") for i in range(model.ncam)]
+    if args.camera not in cameras:
+        raise ValueError(f"argument --camera: invalid choice {args.camera!r} (choose from {', '.join(cameras)})")
     plant.reset()
     for path in render_frames(plant, samples, args.out, camera=args.camera, size=(args.width, args.height)):
         print(path)
@@ -173,6 +184,7 @@ def _dock(args: argparse.Namespace) -> int:
     config = DockRunConfig(fmu=args.fmu, case=args.case, fidelity=args.fidelity, current_ned=args.current,
                            duration=args.duration, timestep=args.timestep, controller=args.controller,
                            link=link)
+    prepare_output(args.out, "--out", folder=True)  # before the run, so that its results are not lost
     try:
         run = run_dock(config, progress=None if args.quiet else text_progress_line)
     except ClosedLoopError as e:
@@ -187,7 +199,8 @@ def _dock(args: argparse.Namespace) -> int:
           f"{'docked' if s['docked'] else 'NOT docked'} (capture {capture})")
     print(f"  final position error {100 * s['final_position_error']:.2f} cm, velocity error "
           f"{100 * s['final_velocity_error']:.2f} cm/s, solves {s['solves']}, "
-          f"max |thrust| {s['max_abs_thrust']:.1f} N, max roll {s['max_roll_deg']:.2f} deg, pitch {s['max_pitch_deg']:.2f} deg, wall {s['wall_time_s']:.1f} s")
+          f"max |thrust| {s['max_abs_thrust']:.1f} N, max roll {s['max_roll_deg']:.2f} deg, "
+          f"pitch {s['max_pitch_deg']:.2f} deg, wall {s['wall_time_s']:.1f} s")
     if not config.link.is_ideal():
         print(f"  link: {s['link_messages_lost']} messages lost, {s['link_bits_per_second']:.0f} bit/s, "
               f"{s['rejected_samples']} ticks without a sample")
@@ -207,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {"dock": _dock, "open-loop": _open_loop, "render": _render, "calibrate": _calibrate}
     try:
         return handlers[args.command](args)
-    except (PlantError, CsvFormatError, ValueError) as e:
+    except (PlantError, CsvFormatError, ValueError, OSError) as e:  # OSError: e.g. an unreadable --thrust
         print(f"plant_mujoco {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_field_types
+
 
 @dataclass(frozen=True)
 class DockCriteria:
@@ -20,6 +22,7 @@ class DockCriteria:
     speed_tolerance: float = 0.05  # m/s
 
     def validate(self) -> None:
+        check_field_types(self)
         for name in ("probe_tolerance", "speed_tolerance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):

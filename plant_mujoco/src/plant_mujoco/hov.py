@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_field_types
 from .frames import wrap_angle, yaw_rotation
 
 
@@ -26,6 +27,7 @@ class HovMotion:
     body_velocity: tuple[float, float] = (0.5, 0.0)
 
     def validate(self) -> None:
+        check_field_types(self, prefix="hov ")
         p = np.asarray(self.pose0, dtype=float)
         v = np.asarray(self.body_velocity, dtype=float)
         if p.shape != (4,) or not np.all(np.isfinite(p)):

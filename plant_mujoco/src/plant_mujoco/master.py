@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import check_field_types
 from .controller_fmu import CONTROLLERS, ControllerFmu, FmuError
 from .frames import wrap_angle, yaw_rotation
 from .hov import HovMotion
@@ -56,6 +57,7 @@ class LinkConfig:
     compensate_latency: bool = True
 
     def validate(self) -> None:
+        check_field_types(self, prefix="link ")
         if not (math.isfinite(self.loss) and 0.0 <= self.loss <= 1.0):
             raise ValueError(f"link loss must be in [0, 1], got {self.loss}")
         b = self.burst_length
@@ -68,7 +70,7 @@ class LinkConfig:
             raise ValueError(f"link latency must be in [0, 10] s, got {self.latency}")
         if not (self.bandwidth == 0.0 or (math.isfinite(self.bandwidth) and 1.0 <= self.bandwidth <= 1e9)):
             raise ValueError(f"link bandwidth must be 0 (unlimited) or in [1, 1e9] bit/s, got {self.bandwidth}")
-        if not (isinstance(self.seed, int) and 0 <= self.seed <= 2**31 - 1):
+        if not 0 <= self.seed <= 2**31 - 1:
             raise ValueError(f"link seed must be an integer in [0, 2147483647], got {self.seed!r}")
 
     def is_ideal(self) -> bool:
@@ -91,6 +93,7 @@ class DockRunConfig:
     link: LinkConfig = field(default_factory=LinkConfig)
 
     def validate(self) -> None:
+        check_field_types(self)
         if self.case not in CASE_DISTURBANCE:
             raise ValueError(f"case must be 1 or 2, got {self.case!r}")
         if self.fidelity not in FIDELITIES:

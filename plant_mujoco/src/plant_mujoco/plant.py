@@ -43,6 +43,7 @@ from dm_control.rl.control import PhysicsError
 
 from . import frames
 from .added_mass import AddedMassRemainder
+from .checks import check_field_types
 from .dock_detector import DockCriteria, DockStatus, detect
 from .hov import HovMotion
 from .scene import SceneConfig, build_scene, joints, translational_armature
@@ -71,9 +72,10 @@ class PlantConfig:
     dock: DockCriteria = field(default_factory=DockCriteria)
 
     def validate(self) -> None:
+        check_field_types(self)
         self.scene.validate()
         self.dock.validate()
-        if not (isinstance(self.added_mass_iterations, int) and 0 <= self.added_mass_iterations <= 50):
+        if not 0 <= self.added_mass_iterations <= 50:
             raise ValueError(f"added_mass_iterations must be an integer in [0, 50], got {self.added_mass_iterations}")
         for name in ("max_speed", "max_rate", "max_distance"):
             v = getattr(self, name)

@@ -35,6 +35,7 @@ import numpy as np
 from dm_control import mjcf
 
 from . import frames
+from .checks import check_field_types
 from .spec_model import SpecParams
 
 FIDELITIES = ("fluid", "matched")
@@ -71,6 +72,7 @@ class SceneConfig:
     tail_fins: bool = True
 
     def validate(self) -> None:
+        check_field_types(self)
         if self.fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {self.fidelity!r}")
         if not (np.isfinite(self.timestep) and 1e-5 <= self.timestep <= 0.05):

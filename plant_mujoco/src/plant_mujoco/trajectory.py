@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,34 @@ class CsvFormatError(ValueError):
     pass
 
 
+def numeric_rows(path: Path, reader, header: tuple[str, ...], finite: bool) -> np.ndarray:
+    """The rows a csv.reader of `path` gives after its `header`, one number per header column
+    (NaN allowed unless `finite`), as an array. An error names the file and line, and the
+    column where one value is bad. Also read_rust_csv's in fmu/examples/crosstool.py."""
+    rows = []
+    for row in reader:
+        if not row:
+            continue
+        line = reader.line_num  # the file's line, even after blank or multi-line rows
+        if len(row) != len(header):
+            raise CsvFormatError(f"{path}:{line}: needs {len(header)} values (one per header column), "
+                                 f"got {len(row)}")
+        values = []
+        for col, (name, text) in enumerate(zip(header, row), start=1):
+            try:
+                v = float(text)
+            except ValueError:
+                v = None
+            if v is None or (finite and not math.isfinite(v)):
+                kind = "a finite number" if finite else "a number"
+                raise CsvFormatError(f"{path}:{line}: column {col} ({name}) needs {kind}, got {text!r}")
+            values.append(v)
+        rows.append(values)
+    if not rows:
+        raise CsvFormatError(f"{path}: no data rows after the header")
+    return np.array(rows)
+
+
 def read_thrust_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """(t, U) from a CSV with header t,u1..u6; row k's thrust holds from t_k to t_k+1."""
     with open(path, newline="") as f:
@@ -26,20 +55,9 @@ def read_thrust_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
         header = [h.strip() for h in next(reader, [])]
         if tuple(header) != THRUST_COLUMNS:
             raise CsvFormatError(f"{path}: header must be {','.join(THRUST_COLUMNS)}, got {','.join(header)}")
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            if not row:
-                continue
-            try:
-                values = [float(v) for v in row]
-            except ValueError as e:
-                raise CsvFormatError(f"{path}:{line}: {e}") from e
-            if len(values) != 7 or not np.all(np.isfinite(values)):
-                raise CsvFormatError(f"{path}:{line}: need 7 finite numbers, got {row}")
-            rows.append(values)
-    if len(rows) < 2:
+        data = numeric_rows(path, reader, THRUST_COLUMNS, finite=True)
+    if len(data) < 2:
         raise CsvFormatError(f"{path}: need at least two rows to define the sample period")
-    data = np.array(rows)
     t = data[:, 0]
     dt = np.diff(t)
     if np.any(dt <= 0) or np.ptp(dt) > 1e-9 * max(1.0, abs(t[-1])):
@@ -65,5 +83,6 @@ def read_trajectory_csv(path: Path) -> dict[str, np.ndarray]:
         header = tuple(next(reader, []))
         if header[: len(TRAJECTORY_COLUMNS)] != TRAJECTORY_COLUMNS:
             raise CsvFormatError(f"{path}: not a plant_mujoco trajectory (header {','.join(header)})")
-        data = np.array([[float(v) for v in row] for row in reader if row])
+        # NaN is allowed: a closed-loop table's last row has no command (NaN thrust).
+        data = numeric_rows(path, reader, header, finite=False)
     return {name: data[:, i] for i, name in enumerate(header)}
