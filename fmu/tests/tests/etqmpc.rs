@@ -702,7 +702,7 @@ fn a_step_of_five_ticks_runs_them_with_inputs_held() {
 fn invalid_parameters_fail_at_exit_init_naming_the_parameter() {
     let s = Scenario::case(1).unwrap();
     type Setter = fn(&Instance) -> Status;
-    let cases: [(&str, Setter); 10] = [
+    let cases: [(&str, Setter); 12] = [
         ("`link.loss`", |c| c.set(&["link.loss"], &[1.5])),
         ("`link.latency`", |c| c.set(&["link.latency"], &[-0.1])),
         ("`sigma`", |c| c.set(&["sigma"], &[0.0])),
@@ -710,6 +710,14 @@ fn invalid_parameters_fail_at_exit_init_naming_the_parameter() {
         ("`N`", |c| c.set_int(&["N"], &[0])),
         ("`Ts`", |c| c.set(&["Ts"], &[0.0])),
         ("`thrustMax`", |c| c.set(&["thrustMax"], &[0.0])),
+        // Upper bounds too: 1e300 failed every solve, a Td of 1e5 s took 33 s to plan.
+        (
+            "`thrustMax` (thrusters.u_max): must be in (0, 1000000], got 1e300",
+            |c| c.set(&["thrustMax"], &[1e300]),
+        ),
+        ("`Td` (planner.td): must be in (0, 3600], got 100000", |c| {
+            c.set(&["Td"], &[1e5])
+        }),
         ("`controller`", |c| c.set_int(&["controller"], &[3])),
         ("`quant.frame`", |c| c.set_int(&["quant.frame"], &[7])),
         ("`uuv.z`", |c| c.set(&["uuv.z"], &[f64::NAN])),
