@@ -415,14 +415,18 @@ mod tests {
     #[test]
     fn every_snapshot_of_a_run_passes_the_memory_checks() {
         use crate::feedback::QuantFrame;
-        for (case, kind, frame, quantize) in [
-            (1, ControllerKind::Etqmpc, QuantFrame::Absolute, true),
-            (2, ControllerKind::Etqmpc, QuantFrame::DockRelative, true),
-            (1, ControllerKind::Etqmpc, QuantFrame::Error, true),
-            (2, ControllerKind::Mpc, QuantFrame::Absolute, false),
-            (1, ControllerKind::Bsc, QuantFrame::Absolute, true),
+        for (case, kind, frame, quantize, horizon) in [
+            (1, ControllerKind::Etqmpc, QuantFrame::Absolute, true, 5),
+            (2, ControllerKind::Etqmpc, QuantFrame::DockRelative, true, 5),
+            (1, ControllerKind::Etqmpc, QuantFrame::Error, true, 5),
+            (2, ControllerKind::Mpc, QuantFrame::Absolute, false, 5),
+            (1, ControllerKind::Bsc, QuantFrame::Absolute, true, 5),
+            // Law warm starts (ETQMPC) and adjoint iterations are on from N = 10.
+            (1, ControllerKind::Etqmpc, QuantFrame::Absolute, false, 20),
+            (1, ControllerKind::Mpc, QuantFrame::Absolute, true, 20),
         ] {
             let mut s = Scenario::case(case).unwrap();
+            s.controller.nmpc.horizon = horizon;
             s.controller.feedback.frame = frame;
             s.controller.feedback.quantize = quantize;
             s.controller.measurement.gate = true;
@@ -449,10 +453,13 @@ mod tests {
                 );
             }
             let st = c.stats();
-            assert!(
-                st.measurement.lost > 0 && st.measurement.rejected > 0,
-                "{st:?}"
-            );
+            let m = &st.measurement;
+            assert!(m.lost > 0 && m.rejected > 0 && m.dead_reckoned > 0, "{m:?}");
+            match (kind, horizon) {
+                (ControllerKind::Etqmpc, 20) => assert!(st.law_warm_starts > 0, "{st:?}"),
+                (ControllerKind::Mpc, 20) => assert!(st.adjoint_iterations > 0, "{st:?}"),
+                _ => {}
+            }
         }
     }
 }
