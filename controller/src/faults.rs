@@ -101,11 +101,10 @@ impl Default for MeasurementSettings {
 
 impl MeasurementSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = error::positive;
-        pos("max_speed", self.max_speed, 100.0)?;
-        pos("max_acceleration", self.max_acceleration, 1000.0)?;
-        pos("max_yaw_rate", self.max_yaw_rate, 100.0)?;
-        pos("max_yaw_acceleration", self.max_yaw_acceleration, 1e4)?;
+        error::positive("max_speed", self.max_speed, 100.0)?;
+        error::positive("max_acceleration", self.max_acceleration, 1000.0)?;
+        error::positive("max_yaw_rate", self.max_yaw_rate, 100.0)?;
+        error::positive("max_yaw_acceleration", self.max_yaw_acceleration, 1e4)?;
         error::in_range("position_margin", self.position_margin, 0.0, 100.0)?;
         error::in_range("heading_margin", self.heading_margin, 0.0, 3.2)?;
         error::in_range("velocity_margin", self.velocity_margin, 0.0, 100.0)?;
