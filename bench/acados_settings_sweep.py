@@ -87,7 +87,7 @@ class Instance:
             ocp.update_qp_solver_cond_N(settings["qp_solver_cond_N"])
         ocp.options_set("qp_warm_start", settings["qp_solver_warm_start"])
         ocp.options_set("warm_start_first_qp", int(settings["nlp_solver_warm_start_first_qp"]))
-        self.mode, self.settings = mode, settings
+        self.mode = mode
         self.passes = []
         self.restart()
 
@@ -168,8 +168,8 @@ def main(args):
         rows = {}
         for inst in insts:
             row = score_passes(problem, inst.passes, args.warmup, cost_fn)
-            row["settings"] = inst.settings
-            rows.setdefault(inst.mode, {})[label(inst.settings)] = row
+            row["settings"] = inst.solver.settings
+            rows.setdefault(inst.mode, {})[label(inst.solver.settings)] = row
         for mode, table in rows.items():
             default = table["default"]
             for row in table.values():

@@ -262,7 +262,8 @@ def run(args):
     flag = ["--qp-active-set", str(other_as).lower()]
     ocp_cl = dict(first["ocp"], n=first["horizon"], duration=first["duration"])
     acados_requests = {}
-    for variant, mode in (("", "rti"), ("_tuned", "rti_tuned")):
+    variants = (("", "rti"), ("_tuned", "rti_tuned"))  # acados with its defaults, and tuned
+    for variant, mode in variants:
         acados_requests[f"exact{variant}"] = {"op": "closed_loop", "mode": mode, "ocp": ocp_cl,
                                               "refs": first["refs"], "x0": first["uuv0"]}
         # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
@@ -295,9 +296,9 @@ def run(args):
     # acados' rows: the run with the median thread CPU time (the like-for-like clock),
     # and the median of the runs' `time_tot` sums beside it.
     acados_rows = {}
-    for key, req in (("acados_rti_every_step", "exact"), ("acados_rti_on_quantized_states", "quantized"),
-                     ("acados_rti_tuned_every_step", "exact_tuned"),
-                     ("acados_rti_tuned_on_quantized_states", "quantized_tuned")):
+    rows = [(f"acados_rti{v}_{feedback}", f"{req}{v}") for v, _ in variants
+            for feedback, req in (("every_step", "exact"), ("on_quantized_states", "quantized"))]
+    for key, req in rows:
         runs_k = runs_of[f"acados_{req}"]
         row = median_run(runs_k, "solver_cpu_s_per_sim_s")
         row["time_tot_s_per_sim_s_runs"] = [r["time_tot_s_per_sim_s"] for r in runs_k]

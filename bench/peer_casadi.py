@@ -107,6 +107,7 @@ class Solver:
         """Cold: zero thrust rolled out from x0. Warm: the previous solution and
         multipliers shifted by one stage (last stage repeated)."""
         n, nx, nu = self.n, O.NX, O.NU
+        iu, isb = nx * (n + 1), nx * (n + 1) + nu * n + 1  # where the thrusts and box slacks start
         if self.guess is None:
             F = O.rk4_function(self.problem)
             xs = [np.asarray(x0)]
@@ -119,11 +120,10 @@ class Solver:
             # from there it stops on an infeasible QP answer (measured at N = 10: every
             # solve ended "Search_Direction_Becomes_Too_Small").
             lx = np.zeros_like(w)
-            lx[nx * (n + 1) + nu * n] = -self.problem["terminal_slack_linear"]
-            lx[nx * (n + 1) + nu * n + 1 :] = -self.problem["box_slack_linear"]
+            lx[isb - 1] = -self.problem["terminal_slack_linear"]
+            lx[isb:] = -self.problem["box_slack_linear"]
             return {"x0": w, "lam_x0": lx}
         w, lam_x, lam_g = self.guess
-        iu, isb = nx * (n + 1), nx * (n + 1) + nu * n + 1
 
         def shifted(v, start, width):  # per-stage blocks moved one stage, last repeated
             b = v[start : start + width * n].reshape(n, width)

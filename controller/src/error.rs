@@ -85,6 +85,12 @@ pub fn all_finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
 
+/// Whether `a` and `b` hold the same doubles bit for bit (a restored copy of
+/// what the settings fix must be that, not merely close).
+pub fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 /// A number for a message: plain where that is short, else in exponent form
 /// (`1e300`, not three hundred digits).
 fn show(v: f64) -> String {

@@ -41,6 +41,15 @@ pub struct Scenario {
 /// Longest run accepted, in ticks (one simulated hour at 100 Hz is 360,000).
 pub const MAX_STEPS: usize = 1_000_000;
 
+/// The count `k >= 1` with `span = k dt`, to 1e-9 relative (the rounding of the
+/// division), or `None`: a run's duration and an FMU communication step must be
+/// whole ticks.
+pub fn whole_ticks(span: f64, dt: f64) -> Option<f64> {
+    let ratio = span / dt;
+    let k = ratio.round();
+    (k >= 1.0 && (ratio - k).abs() <= 1e-9 * k).then_some(k)
+}
+
 impl Default for Scenario {
     fn default() -> Self {
         Self {
@@ -83,17 +92,13 @@ impl Scenario {
             .validate()
             .map_err(|e| e.within("controller"))?;
         let steps = self.duration / self.dt();
-        let whole = steps.round();
-        let problem = if whole < 1.0 {
-            Some("less than one tick".to_string())
-        } else if (steps - whole).abs() > 1e-9 * whole {
-            Some(format!("not a whole number of ticks ({steps})"))
-        } else if whole > MAX_STEPS as f64 {
-            Some(format!(
-                "{whole:.0} ticks; at most {MAX_STEPS} (the run keeps a log of every tick)"
-            ))
-        } else {
-            None
+        let problem = match whole_ticks(self.duration, self.dt()) {
+            None if steps < 0.5 => Some("less than one tick".to_string()),
+            None => Some(format!("not a whole number of ticks ({steps})")),
+            Some(k) if k > MAX_STEPS as f64 => Some(format!(
+                "{k:.0} ticks; at most {MAX_STEPS} (the run keeps a log of every tick)"
+            )),
+            Some(_) => None,
         };
         if let Some(problem) = problem {
             return Err(ConfigError::new(

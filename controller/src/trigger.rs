@@ -122,14 +122,9 @@ impl EventTrigger {
                 "trigger settings differ from this controller's",
             ));
         }
-        let same_weights = saved
-            .weights
-            .iter()
-            .zip(&self.weights)
-            .all(|(a, b)| a.to_bits() == b.to_bits());
         error::first_broken(
             [
-                ("weights", same_weights),
+                ("weights", error::same_bits(&saved.weights, &self.weights)),
                 ("elapsed", saved.elapsed as u64 <= ticks),
             ],
             &format!("is no state of this trigger after {ticks} ticks"),

@@ -11,16 +11,13 @@ use serde::Deserialize;
 use serde_json::json;
 use std::io::Read;
 
-/// One plan to price: the initial state, the N+1 references, the N thrusts (flat,
-/// `[U_0, U_1, ...]`) and optionally the thrust applied before (default zero; it only
-/// enters through the rate weight `s`).
+/// One plan to price: the initial state, the N+1 references and the N thrusts (flat,
+/// `[U_0, U_1, ...]`).
 #[derive(Deserialize)]
 struct Plan {
     x0: [f64; 8],
     refs: Vec<[f64; 8]>,
     u: Vec<f64>,
-    #[serde(default)]
-    u_prev: Option<[f64; 6]>,
 }
 
 /// stdin: `{"plans": [Plan, ...]}`; stdout: `{"costs": [...], "xs": [[[8]; N+1], ...]}`,
@@ -57,8 +54,8 @@ pub fn cmd_cost(args: &Args) -> Result<(), String> {
         let us: Vec<Thrust> = p.u.chunks(6).map(Thrust::from_column_slice).collect();
         let mut xs = vec![State::zeros(); n + 1];
         rollout(nmpc.model(), dt, &State::from(p.x0), &us, &mut xs);
-        let u_prev = p.u_prev.map(Thrust::from).unwrap_or_else(Thrust::zeros);
-        costs.push(nmpc.cost(&xs, &us, &u_prev));
+        // The thrust before enters only through the rate weight, off by default.
+        costs.push(nmpc.cost(&xs, &us, &Thrust::zeros()));
         rollouts.push(
             xs.iter()
                 .map(|x| x.iter().copied().collect::<Vec<f64>>())

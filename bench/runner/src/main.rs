@@ -26,7 +26,7 @@
 //!     iterations at every horizon or at none (`nmpc.adjoint_iterations_min_horizon`
 //!     1 or 201; default: from N = 10).
 //! etqmpc-bench cost [--n N]
-//!     stdin: {"plans":[{"x0":[8],"refs":[[8]; N+1],"u":[6N],"u_prev":[6] (optional)}, ...]};
+//!     stdin: {"plans":[{"x0":[8],"refs":[[8]; N+1],"u":[6N]}, ...]};
 //!     each plan rolled out on the nominal model and priced by our `Nmpc::cost` (default
 //!     settings at horizon N): {"costs":[...],"xs":[...]}. What `make bench-test` checks
 //!     the harness's shared evaluator against, on plans that violate the velocity box.

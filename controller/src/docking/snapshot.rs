@@ -146,9 +146,7 @@ impl DockingController {
                 ),
             ));
         }
-        let same_bits =
-            |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
-        if !same_bits(&s.plan_check, &self.plan_check()) {
+        if !error::same_bits(&s.plan_check, &self.plan_check()) {
             return Err(ConfigError::new(
                 "snapshot.plan",
                 "snapshot was taken on another docking reference (other initial state, dock motion or planner settings)",

@@ -39,6 +39,7 @@ use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
 use controller::nmpc::{MIN_HORIZON_ALWAYS, MIN_HORIZON_NEVER};
+use controller::scenario::whole_ticks;
 use controller::{DockMotion, Error, State, Thrust, Uuv};
 use fmi2::{DefaultExperiment, Log, Model, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
@@ -120,9 +121,13 @@ struct Run {
 }
 
 impl Run {
-    /// Whether this is the run planned from these parameters and inputs.
-    fn is_of(&self, params: &Params, start: &Start) -> bool {
-        self.params == *params && self.start == *start
+    /// `held` if it is the run planned from these parameters and inputs (planning
+    /// takes a while), else that run planned afresh.
+    fn reuse_or_build(held: Option<Run>, params: &Params, start: &Start) -> Result<Self, String> {
+        match held.filter(|r| r.params == *params && r.start == *start) {
+            Some(run) => Ok(run),
+            None => Self::build(params, start),
+        }
     }
 
     fn build(params: &Params, start: &Start) -> Result<Self, String> {
@@ -222,13 +227,6 @@ impl Controller {
             uuv: self.data.uuv,
             hov: self.data.hov,
         }
-    }
-
-    /// Whether the instance holds the run planned from these parameters and inputs.
-    fn holds(&self, start: &Start) -> bool {
-        self.run
-            .as_ref()
-            .is_some_and(|r| r.is_of(&self.data.params, start))
     }
 
     fn non_finite_inputs(&self) -> Vec<String> {
@@ -542,9 +540,7 @@ impl Model for Controller {
     /// `fmi2ExitInitializationMode` names the reason.
     fn calculate_initial_unknowns(&mut self) {
         let start = self.inputs();
-        if !self.holds(&start) {
-            self.run = Run::build(&self.data.params, &start).ok();
-        }
+        self.run = Run::reuse_or_build(self.run.take(), &self.data.params, &start).ok();
         self.data.reference = match &self.run {
             Some(run) => run.ctrl.plan().reference(0.0).into(),
             None => [0.0; 8],
@@ -553,14 +549,7 @@ impl Model for Controller {
 
     fn exit_initialization(&mut self, _log: &mut Log) -> Result<(), String> {
         let start = self.inputs();
-        let run = match self
-            .run
-            .take()
-            .filter(|r| r.is_of(&self.data.params, &start))
-        {
-            Some(run) => run,
-            None => Run::build(&self.data.params, &start)?,
-        };
+        let run = Run::reuse_or_build(self.run.take(), &self.data.params, &start)?;
         let x_d = run.ctrl.plan().reference(0.0);
         self.data.reference.copy_from_slice(x_d.as_slice());
         self.data.thrust = [0.0; 6];
@@ -576,14 +565,13 @@ impl Model for Controller {
 
     fn do_step(&mut self, t: f64, h: f64, log: &mut Log) -> Result<(), String> {
         let ts = self.data.params.ts;
-        let ratio = h / ts;
-        let k = ratio.round();
-        if !(k >= 1.0 && (ratio - k).abs() < 1e-9) {
+        let Some(k) = whole_ticks(h, ts) else {
             return Err(format!(
                 "communication step h = {h} s is not a positive integer multiple of Ts = {ts} s \
-                 (h / Ts = {ratio}); use h = k * Ts, k = 1, 2, ..."
+                 (h / Ts = {}); use h = k * Ts, k = 1, 2, ...",
+                h / ts
             ));
-        }
+        };
         if k > 1e7 {
             return Err(format!(
                 "communication step h = {h} s is {k} ticks of Ts; at most 1e7"

@@ -47,8 +47,8 @@ pub(crate) fn load(c: &mut Controller, bytes: &[u8]) -> Result<(), String> {
 }
 
 /// The run of the saved parameters and initial inputs with the saved memory in
-/// it: `held` if the instance holds that very run (planning takes a while),
-/// else planned afresh. `None` for a state saved before initialization.
+/// it (`held` if the instance holds that very run). `None` for a state saved
+/// before initialization.
 fn restore_run(held: Option<Run>, saved: &mut Saved) -> Result<Option<Run>, String> {
     let data = &saved.data;
     let (snap, start) = match (&saved.controller, &data.start) {
@@ -58,11 +58,7 @@ fn restore_run(held: Option<Run>, saved: &mut Saved) -> Result<Option<Run>, Stri
             return Err("FMU state is inconsistent (controller without start or vice versa)".into())
         }
     };
-    let held = held.filter(|r| r.is_of(&data.params, start));
-    let mut run = match held {
-        Some(r) => r,
-        None => Run::build(&data.params, start)?,
-    };
+    let mut run = Run::reuse_or_build(held, &data.params, start)?;
     run.ctrl
         .restore(snap)
         .map_err(|e| format!("cannot restore the controller: {e}"))?;

@@ -11,7 +11,7 @@ use fmu_tests::{Fmu, Instance};
 use std::f64::consts::PI;
 
 mod common;
-use common::{hov_at, try_controller};
+use common::{controller_of, hov_at, try_controller};
 
 const REALS_OUT: [&str; 18] = [
     "thrust[1]",
@@ -41,9 +41,7 @@ const COUNTERS: [&str; 4] = [
 ];
 
 fn controller(name: &str, s: &Scenario) -> Instance {
-    let (c, st) = try_controller(name, s, &s.uuv0, |_| {});
-    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
-    c
+    controller_of(name, s, |_| {})
 }
 
 /// Every output, as bits (Reals, then counters, then `triggered`).

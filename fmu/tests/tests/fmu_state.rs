@@ -13,7 +13,7 @@ use fmi2::types::*;
 use fmu_tests::cosim::{PLANT_IN, PLANT_STATE, THRUST, UUV};
 
 mod common;
-use common::try_controller;
+use common::controller_of;
 use fmu_tests::{Fmu, Instance};
 
 /// A NaN with a payload: the bits, not only NaN-ness, must come back.
@@ -23,10 +23,7 @@ const DT: f64 = 0.01;
 /// A controller initialized on Case I's start; `configure` runs in
 /// InitializationMode.
 fn controller(name: &str, configure: impl Fn(&Instance)) -> Instance {
-    let s = Scenario::case(1).unwrap();
-    let (c, st) = try_controller(name, &s, &s.uuv0, configure);
-    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
-    c
+    controller_of(name, &Scenario::case(1).unwrap(), configure)
 }
 
 /// Steps ticks `k0..k0 + n` with finite inputs that move with `k` (UUV drifting

@@ -444,7 +444,8 @@ fn fmu_state_get_set_and_serialize_reproduce_bit_for_bit() {
         }
         assert!(!inst.take_log().is_empty());
     }
-    // A corrupted payload with an intact header is refused by its checksum.
+    // A corrupted payload byte (the header untouched but for the checksum it no
+    // longer matches) is refused.
     let mut corrupt = blob.clone();
     let last = corrupt.len() - 2;
     corrupt[last] ^= 0x20;

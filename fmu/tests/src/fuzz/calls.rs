@@ -173,29 +173,13 @@ impl Fuzzer {
                     self.check(i, f, st, if valid { Must::Any } else { Must::Error })?;
                 }
                 Func::GetFMUstate => {
-                    let overwrite = !self.insts[i].states.is_empty() && self.rng.chance(0.4);
-                    if !overwrite && self.insts[i].states.len() >= MAX_STATES {
+                    let Some((target, mut slot)) = self.state_target(i, 0.4) else {
                         return self.random_call(i, Func::FreeFMUstate);
-                    }
-                    let k = self.rng.below(self.insts[i].states.len().max(1));
-                    let mut slot = if overwrite {
-                        self.insts[i].states[k].ptr
-                    } else {
-                        std::ptr::null_mut()
                     };
                     let st = (api.get_fmu_state)(c, &mut slot);
                     let shadow = self.insts[i].shadow;
-                    if self.check(i, f, st, Must::Ok)? {
-                        if overwrite {
-                            self.insts[i].states[k].shadow = shadow;
-                        } else if slot.is_null() {
-                            return Err(self.fail("fmi2GetFMUstate OK but no state".into()));
-                        } else {
-                            self.insts[i].states.push(SavedState { ptr: slot, shadow });
-                        }
-                    } else if !overwrite && !slot.is_null() {
-                        return Err(self.fail("fmi2GetFMUstate failed but made a state".into()));
-                    }
+                    let ok = self.check(i, f, st, Must::Ok)?;
+                    self.keep_state(i, f, ok, target, slot, shadow)?;
                 }
                 Func::SetFMUstate => {
                     let Some(k) = self.own_state(i) else {

@@ -549,6 +549,48 @@ impl Fuzzer {
         let n = self.insts[i].states.len();
         (n > 0).then(|| self.rng.below(n))
     }
+
+    /// Where a call that makes an FMU state (Get, DeSerialize) puts it: over a
+    /// kept state (`Some(k)`, with chance `p`) or in a new one (`None`, the slot
+    /// null); `None` overall when the table is full (free a state instead).
+    fn state_target(&mut self, i: usize, p: f64) -> Option<(Option<usize>, fmi2FMUstate)> {
+        let overwrite = !self.insts[i].states.is_empty() && self.rng.chance(p);
+        if !overwrite && self.insts[i].states.len() >= MAX_STATES {
+            return None;
+        }
+        let k = self.rng.below(self.insts[i].states.len().max(1));
+        Some(if overwrite {
+            (Some(k), self.insts[i].states[k].ptr)
+        } else {
+            (None, std::ptr::null_mut())
+        })
+    }
+
+    /// What the standard asks of a call `f` that makes a state into `slot` at
+    /// `target` (see [`Self::state_target`]): on OK the state is there (`shadow`
+    /// is what restoring it must give), on a refusal no new state was made.
+    fn keep_state(
+        &mut self,
+        i: usize,
+        f: Func,
+        ok: bool,
+        target: Option<usize>,
+        slot: fmi2FMUstate,
+        shadow: Shadow,
+    ) -> Res {
+        match target {
+            Some(k) if ok => self.insts[i].states[k].shadow = shadow,
+            None if ok && slot.is_null() => {
+                return Err(self.fail(format!("{} OK but no state", f.name())))
+            }
+            None if ok => self.insts[i].states.push(SavedState { ptr: slot, shadow }),
+            None if !slot.is_null() => {
+                return Err(self.fail(format!("{} failed but made a state", f.name())))
+            }
+            _ => {}
+        }
+        Ok(())
+    }
 }
 
 impl Must {

@@ -178,15 +178,8 @@ impl Fuzzer {
                 }
             }
         };
-        let overwrite = !self.insts[i].states.is_empty() && self.rng.chance(0.3);
-        if !overwrite && self.insts[i].states.len() >= MAX_STATES {
+        let Some((target, mut slot)) = self.state_target(i, 0.3) else {
             return self.random_call(i, Func::FreeFMUstate);
-        }
-        let k = self.rng.below(self.insts[i].states.len().max(1));
-        let mut slot = if overwrite {
-            self.insts[i].states[k].ptr
-        } else {
-            std::ptr::null_mut()
         };
         let p = if bytes.is_empty() {
             std::ptr::null()
@@ -199,27 +192,9 @@ impl Fuzzer {
         } else {
             Must::Error
         };
+        // `check` fails a blob accepted where it must be refused (`must` is Error).
         let ok = self.check(i, Func::DeSerializeFMUstate, st, must)?;
-        match (ok, accept) {
-            (true, Some(shadow)) => {
-                if overwrite {
-                    self.insts[i].states[k].shadow = shadow;
-                } else if slot.is_null() {
-                    return Err(self.fail("fmi2DeSerializeFMUstate OK but no state".into()));
-                } else {
-                    self.insts[i].states.push(SavedState { ptr: slot, shadow });
-                }
-            }
-            (true, None) => {
-                return Err(
-                    self.fail("fmi2DeSerializeFMUstate accepted a blob it must refuse".into())
-                )
-            }
-            (false, _) if !overwrite && !slot.is_null() => {
-                return Err(self.fail("fmi2DeSerializeFMUstate failed but made a state".into()));
-            }
-            (false, _) => {}
-        }
-        Ok(())
+        let shadow = accept.unwrap_or(self.insts[i].shadow);
+        self.keep_state(i, Func::DeSerializeFMUstate, ok, target, slot, shadow)
     }
 }

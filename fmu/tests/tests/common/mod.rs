@@ -29,3 +29,10 @@ pub fn try_controller(
     let st = c.exit_init();
     (c, st)
 }
+
+/// [`try_controller`] from the scenario's start, asserted to initialize.
+pub fn controller_of(name: &str, s: &Scenario, configure: impl Fn(&Instance)) -> Instance {
+    let (c, st) = try_controller(name, s, &s.uuv0, configure);
+    assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+    c
+}
