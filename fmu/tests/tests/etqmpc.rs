@@ -501,8 +501,10 @@ fn parameter_equals_the_scenario_runners(
     let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
     let (c, st) = try_controller(name, &s, &s.uuv0, configure);
     assert_eq!(st, Status::Ok, "{:?}", c.take_log());
+    // Bit for bit (measured 0 for all four): with any tolerance, an FMU that
+    // ignored a setting moving the thrust by less would pass the check below too.
     let du = largest_thrust_difference(&c, 1, &reference);
-    assert!(du <= 1e-12, "{name}: thrust differs by {du:e}");
+    assert!(du == 0.0, "{name}: thrust differs by {du:e}");
     let (_, n) = c.get_int(&["solves"]);
     assert_eq!(n[0] as u64, reference.metrics.solves);
     // The setting moves the run (else the comparison shows nothing): its thrust,
