@@ -258,6 +258,11 @@ impl DockingController {
         &self.feedback
     }
 
+    /// Ticks run so far (calls of [`Self::step`]).
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
     /// Channel updates transmitted: quantized changes plus local-law full reads.
     pub fn transmissions(&self) -> u64 {
         self.feedback.quantizer_stats().transmissions + 8 * self.local_reads

@@ -8,7 +8,7 @@
 
 use crate::{Controller, Run};
 use controller::docking::ControllerSnapshot;
-use controller::link::{LinkedSensor, MAX_TICKS};
+use controller::link::LinkedSensor;
 use serde::{Deserialize, Serialize};
 
 /// The serialized FMU state.
@@ -32,14 +32,6 @@ pub(crate) fn save(c: &Controller) -> Result<Vec<u8>, String> {
 
 pub(crate) fn load(c: &mut Controller, bytes: &[u8]) -> Result<(), String> {
     let mut saved: Saved = fmi2::blob::from_bytes(bytes)?;
-    // Tick j runs at `j * Ts` and each tick adds one: keep both exact and far
-    // from overflow.
-    if saved.data.ticks > MAX_TICKS {
-        return Err(format!(
-            "FMU state is inconsistent: {} ticks run, more than 2^53",
-            saved.data.ticks
-        ));
-    }
     let run = restore_run(c.run.take(), &mut saved)?;
     c.data = saved.data;
     c.run = run;
@@ -53,7 +45,14 @@ fn restore_run(held: Option<Run>, saved: &mut Saved) -> Result<Option<Run>, Stri
     let data = &saved.data;
     let (snap, start) = match (&saved.controller, &data.start) {
         (Some(snap), Some(start)) => (snap, start),
-        (None, None) => return Ok(None),
+        // Nothing has run before initialization.
+        (None, None) if data.ticks == 0 => return Ok(None),
+        (None, None) => {
+            return Err(format!(
+                "FMU state is inconsistent: {} ticks run before initialization",
+                data.ticks
+            ))
+        }
         _ => {
             return Err("FMU state is inconsistent (controller without start or vice versa)".into())
         }
@@ -84,6 +83,16 @@ fn restore_run(held: Option<Run>, saved: &mut Saved) -> Result<Option<Run>, Stri
                     .into(),
             )
         }
+    }
+    // One controller tick per FMU tick (tick j runs at `j * Ts`); the
+    // controller's count passed its own checks (at most 2^53, exact in f64).
+    // Last, so that a link whose count was forged with it is named by its own.
+    if run.ctrl.ticks() != data.ticks {
+        return Err(format!(
+            "FMU state is inconsistent: invalid `ticks`: is {}, the controller ran {} ticks",
+            data.ticks,
+            run.ctrl.ticks()
+        ));
     }
     Ok(Some(run))
 }

@@ -234,3 +234,25 @@ fn a_forged_link_state_with_a_valid_checksum_is_refused() {
     let both = forge(&guid, &bad, data_at, data_len, 0);
     assert_refused(&c, &both, &at5, "snapshot.link.ticks", 5);
 }
+
+/// The FMU's tick count, from which every tick's time `j * Ts` follows, must be
+/// its controller's: a forged one (4 or 2^60 where 5 ran) is refused naming
+/// `ticks` (2^60 was refused only by a bound of its own before, 4 not at all).
+#[test]
+fn a_forged_tick_count_is_refused() {
+    let c = controller("forged-count", |_| {});
+    let guid = c.fmu.guid.clone();
+    drive(&c, 0, 5);
+    let s5 = c.get_state();
+    let at5 = c.serialize(s5);
+    c.free_state(s5);
+    // Without a link the FMU's count is the only `ticks` (the controller's is `tick`).
+    let ticks = uints_after(blob::decode(&guid, &at5).unwrap().1, "ticks");
+    let [(at, len, 5)] = ticks[..] else {
+        panic!("{ticks:?}")
+    };
+    for forged in [4, 1 << 60] {
+        let bad = forge(&guid, &at5, at, len, forged);
+        assert_refused(&c, &bad, &at5, "invalid `ticks`", 5);
+    }
+}
