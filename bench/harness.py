@@ -242,9 +242,10 @@ def run(args):
 
     print("== closed loop, Case I", flush=True)
     # Every closed-loop figure is the median of `reps` runs, and the runs are
-    # interleaved: each round runs ours (default and portable builds, and with
+    # interleaved: each round runs ours (default and portable builds, with
     # the other value of `nmpc.qp_active_set`, the active-set Newton for the QPs
-    # after the first of a solve) and acados (default and tuned RTI; exact feedback
+    # after the first of a solve, and with `nmpc.rti`, one SQP iteration per
+    # solve: the real-time iteration at each event) and acados (default and tuned RTI; exact feedback
     # and the quantized replay) once, in a rotated order, so that a change of the
     # machine's load during the bench moves every figure of a round alike.
     reps = 1 if args.quick else 3
@@ -269,13 +270,15 @@ def run(args):
         # The same feedback as ETQMPC's: acados RTI on the quantized states of our run.
         acados_requests[f"quantized{variant}"] = {"op": "replay_states", "mode": mode, "ocp": ocp_cl,
                                                   "refs": first["refs"], "states": first["quantized_states"]}
-    runs_of = {"ours": [first["runs"]], "other": [], "portable": [],
+    runs_of = {"ours": [first["runs"]], "other": [], "rti": [], "portable": [],
                **{f"acados_{k}": [] for k in acados_requests}}
 
     def ours_pair(r):
-        # The default and the other `qp_active_set` back to back (alternating
-        # which goes first), so that their per-round ratio is paired.
-        pair = [("ours", [])] if args.quick else [("ours", []), ("other", flag)]
+        # The default, the other `qp_active_set` and RTI back to back (alternating
+        # the order), so that their per-round ratios are paired.
+        pair = [("ours", []), ("rti", ["--rti", "true"])]
+        if not args.quick:
+            pair.insert(1, ("other", flag))
         for key, extra in (pair if r % 2 == 0 else pair[::-1]):
             if not (r == 0 and key == "ours"):
                 runs_of[key].append(closed_loop(args.bin, extra)["runs"])
@@ -292,6 +295,7 @@ def run(args):
             job(r)
     duration = first["duration"]
     runs = merge_closed_loop_runs(runs_of["ours"], duration)
+    rti = merge_closed_loop_runs(runs_of["rti"], duration)
     portable = merge_closed_loop_runs(runs_of["portable"], duration) if args.bin_portable else None
     # acados' rows: the run with the median thread CPU time (the like-for-like clock),
     # and the median of the runs' `time_tot` sums beside it.
@@ -332,6 +336,7 @@ def run(args):
     # Each figure: the median over the rounds, and its value in every round
     # (the spread the table prints).
     rows = {k: runs[k] for k in ("etqmpc", "mpc", "etqmpc_exact", "mpc_exact")}
+    rows.update({f"{k}_rti{e}": rti[f"{k}{e}"] for k in ("etqmpc", "mpc") for e in ("", "_exact")})
     if portable:
         rows.update({f"{k}_portable": portable[k] for k in ("etqmpc", "mpc")})
     closed = {k: r["controller_cpu_s_per_sim_s"] for k, r in rows.items()}
@@ -358,7 +363,12 @@ def run(args):
         "closed_loop_n100": long_horizon,
         "closed_loop_other_qp_active_set": other_active_set,
         "closed_loop_other_first_qp_active_set": first_active_set,
-        "closed_loop_detail": {"ours": runs, "ours_portable": portable, **acados_rows},
+        # `nmpc.rti`, per round over the default's in the same round (paired).
+        "closed_loop_rti_cpu_ratio_per_round": {
+            label: [o[label]["controller_cpu_s_per_sim_s"] / d[label]["controller_cpu_s_per_sim_s"]
+                    for d, o in zip(runs_of["ours"], runs_of["rti"])]
+            for label in first["runs"]},
+        "closed_loop_detail": {"ours": runs, "ours_portable": portable, "ours_rti": rti, **acados_rows},
         "acados_tuned_settings": procs["acados"].ready.get("tuned_settings"),
         "ours_rustflags": args.rustflags,
         "inner_us": inner,
@@ -472,6 +482,16 @@ def print_table(s, horizons):
               f" thread CPU median {q['solve_thread_cpu_us_median']:.0f} us, time_tot median"
               f" {q['solve_time_us_median']:.0f} us, {q['qp_iterations_mean']:.1f} QP iterations;"
               f" exact feedback: {ex['solve_thread_cpu_us_median']:.0f} / {ex['solve_time_us_median']:.0f} us)")
+    if "etqmpc_rti" in c:
+        e, paired = d["ours_rti"]["etqmpc"], s.get("closed_loop_rti_cpu_ratio_per_round", {}).get("etqmpc", [])
+        print(f"  with nmpc.rti (one SQP iteration per solve): etqmpc_rti / default etqmpc per round "
+              + ", ".join(f"{x:.2f}" for x in paired)
+              + f"; {e['solves']} solves, MSE {e['mse_position_mean']:.2e}, whole run {e['realtime_factor']:.0f}x")
+        for variant in ("", "_tuned"):
+            print(f"  etqmpc_rti / acados_rti{variant}_every_step = "
+                  f"{c['etqmpc_rti'] / c[f'acados_rti{variant}_every_step']:.2f},"
+                  f" / acados_rti{variant}_on_quantized_states = "
+                  f"{c['etqmpc_rti'] / c[f'acados_rti{variant}_on_quantized_states']:.2f}")
     if "etqmpc_portable" in c:
         print(f"  etqmpc_portable / acados_rti_every_step = "
               f"{c['etqmpc_portable'] / c['acados_rti_every_step']:.2f} (default build)")
@@ -500,6 +520,7 @@ def print_table(s, horizons):
     for title, block in ((f"Case I (N = {s.get('closed_loop_horizon')})",
                           s["closed_loop_detail"]["ours"]),
                          ("Case I at N = 100", s.get("closed_loop_n100")),
+                         ("Case I, nmpc.rti", d.get("ours_rti")),
                          (f"Case I, {q_as}", other.get("runs")),
                          (f"Case I at N = 100, {q_as}", other.get("runs_n100")),
                          ("Case I, first QP's Newton on (default off at N < 8)", first.get("runs_on")),

@@ -93,6 +93,38 @@ fn case_two() {
 }
 
 #[test]
+fn real_time_iteration_per_event_docks_as_the_converged_sqp() {
+    // `nmpc.rti` at the paper's N = 5, in both cases: one QP per solve. Over 16
+    // perturbed Case I starts the MSE ratio to the converged SQP's is 0.42-1.59
+    // (median 0.88; Case II 0.95-1.05): 2x is past that spread, and an RTI that
+    // broke (a wrong step, a plan not rolled out) tracks 5x-1e4x worse, as it does
+    // at N = 100 where nothing re-solves an unconverged plan (docs/performance.md).
+    for case in [1, 2] {
+        let sqp = run(case, ControllerKind::Etqmpc, false);
+        let mut s = Scenario::case(case).unwrap();
+        s.controller.nmpc.rti = true;
+        let rti = s.run(ControllerKind::Etqmpc, false).unwrap();
+        assert_docked(&rti);
+        assert_eq!(rti.metrics.solver_failures, 0);
+        assert!(
+            pos_mse(&rti) <= 2.0 * pos_mse(&sqp),
+            "case {case}: {} vs {}",
+            pos_mse(&rti),
+            pos_mse(&sqp)
+        );
+        // One QP per solve, and the trigger's savings kept (measured: 743 and
+        // 1349 solves against 740 and 1344; 10 % is past any draw seen).
+        assert_eq!(rti.metrics.sqp_iterations_mean, 1.0);
+        assert!(
+            rti.metrics.solves as f64 <= 1.1 * sqp.metrics.solves as f64,
+            "case {case}: {} solves against {}",
+            rti.metrics.solves,
+            sqp.metrics.solves
+        );
+    }
+}
+
+#[test]
 fn other_quantizer_frames_dock_too() {
     use controller::feedback::QuantFrame;
     for case in [1, 2] {

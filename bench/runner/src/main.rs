@@ -14,7 +14,7 @@
 //!     (start = 0 starts a fresh, cold solver; otherwise it warm-starts from its own
 //!     previous plan shifted by one tick).
 //! etqmpc-bench closed-loop [--reps R] [--qp-solver NAME] [--horizon N] [--qp-active-set B]
-//!     [--qp-first-active-set B] [--adjoint-iterations B]
+//!     [--qp-first-active-set B] [--adjoint-iterations B] [--rti B]
 //!     Case I, 20 s: controller CPU seconds per simulated second (thread CPU time around
 //!     each controller tick) for ETQMPC and periodic MPC, quantized and exact feedback,
 //!     the wall time of each solve (median, p99, max), the whole-run time, and the
@@ -24,7 +24,8 @@
 //!     `nmpc.qp_first_active_set_min_horizon` 1 or 201; default: from N = 8);
 //!     `--adjoint-iterations true|false` (here and in `serve`) takes adjoint
 //!     iterations at every horizon or at none (`nmpc.adjoint_iterations_min_horizon`
-//!     1 or 201; default: from N = 10).
+//!     1 or 201; default: from N = 10); `--rti true|false` sets `nmpc.rti`, one QP
+//!     per solve.
 //! etqmpc-bench cost [--n N]
 //!     stdin: {"plans":[{"x0":[8],"refs":[[8]; N+1],"u":[6N]}, ...]};
 //!     each plan rolled out on the nominal model and priced by our `Nmpc::cost` (default

@@ -245,6 +245,9 @@ pub fn cmd_closed_loop(args: &Args) -> Result<(), String> {
     if let Some(on) = args.opt::<bool>("qp-first-active-set")? {
         overrides.push(everywhere("qp_first_active_set_min_horizon", on));
     }
+    if let Some(on) = args.opt::<bool>("rti")? {
+        overrides.push(("rti", json!(on)));
+    }
     if let Some(n) = args.opt::<usize>("horizon")? {
         overrides.push(("horizon", json!(n)));
     }

@@ -58,7 +58,14 @@ pub struct NmpcSettings {
     pub kkt_tol: f64,
     /// SQP iteration cap (default 10).
     pub max_iter: usize,
-    /// Real-time iteration: exactly one QP per solve (default false).
+    /// Real-time iteration: exactly one QP per solve (default false). With the
+    /// event trigger, for short horizons only: Case I ETQMPC tracks as with the
+    /// converged SQP up to N = 20 at 0.7x the controller CPU (N = 5), but from
+    /// N = 50 up its MSE grows by 1.5-900x (median over 16 perturbed starts;
+    /// docs/performance.md). An unconverged plan predicts its own states exactly
+    /// on the nominal model, so no deviation triggers its re-solve and it runs open
+    /// loop until its horizon is used up. Periodic MPC re-solves every tick and
+    /// tracks alike with it at every N.
     pub rti: bool,
     /// Backtracking line search on an l1 merit function (default true): with the
     /// terminal-set slack active the cost is dominated by a norm, and full steps

@@ -497,6 +497,17 @@ impl Model for Controller {
                 never = MIN_HORIZON_NEVER,
             )));
         }
+        v.push(
+            Variable::boolean("nmpc.rti", |m: &mut Self| &mut m.data.params.rti)
+                .parameter()
+                .describe(
+                    "real-time iteration: each NMPC solve takes one SQP iteration (one QP from \
+                     the shifted plan) instead of iterating to the KKT tolerance; with the event \
+                     trigger for short horizons only (Case I: the same tracking up to N = 20 at \
+                     0.7x the CPU; from N = 50 up far worse, as an unconverged plan triggers no \
+                     re-solve)",
+                ),
+        );
         v
     }
 
@@ -696,6 +707,7 @@ mod tests {
             "nmpc.qpFirstActiveSetMinHorizon",
             "nmpc.lawWarmStartMinHorizon",
             "nmpc.adjointIterationsMinHorizon",
+            "nmpc.rti",
         ] {
             expected.push(n.into());
         }

@@ -32,6 +32,8 @@ pub(crate) struct Params {
     /// `nmpc.adjoint_iterations_min_horizon`: from this horizon up, the SQP
     /// may take adjoint iterations.
     pub(crate) adjoint_iterations_min_horizon: i32,
+    /// `nmpc.rti`: one SQP iteration (one QP) per solve, the real-time iteration.
+    pub(crate) rti: bool,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -134,6 +136,7 @@ impl Default for Params {
             qp_first_active_set_min_horizon: s.nmpc.qp_first_active_set_min_horizon as i32,
             law_warm_start_min_horizon: s.nmpc.law_warm_start_min_horizon as i32,
             adjoint_iterations_min_horizon: s.nmpc.adjoint_iterations_min_horizon as i32,
+            rti: s.nmpc.rti,
         }
     }
 }
@@ -250,6 +253,7 @@ impl Params {
         s.nmpc.qp_first_active_set_min_horizon = first_qp_min_horizon;
         s.nmpc.law_warm_start_min_horizon = law_min_horizon;
         s.nmpc.adjoint_iterations_min_horizon = adjoint_min_horizon;
+        s.nmpc.rti = self.rti;
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))

@@ -501,7 +501,7 @@ fn parameter_equals_the_scenario_runners(
     let reference = s.run(ControllerKind::Etqmpc, false).unwrap();
     let (c, st) = try_controller(name, &s, &s.uuv0, configure);
     assert_eq!(st, Status::Ok, "{:?}", c.take_log());
-    // Bit for bit (measured 0 for all four): with any tolerance, an FMU that
+    // Bit for bit (measured 0 for all five): with any tolerance, an FMU that
     // ignored a setting moving the thrust by less would pass the check below too.
     let du = largest_thrust_difference(&c, 1, &reference);
     assert!(du == 0.0, "{name}: thrust differs by {du:e}");
@@ -527,6 +527,18 @@ fn the_active_set_parameter_equals_the_scenario_runners() {
         name,
         |c| assert_eq!(c.set_bool(&[name], &[false]), Status::Ok),
         |n| n.qp_active_set = false,
+    );
+}
+
+#[test]
+fn the_rti_parameter_equals_the_scenario_runners() {
+    // Off by default (the SQP iterates to the KKT tolerance); switched on here.
+    assert!(!Scenario::case(1).unwrap().controller.nmpc.rti);
+    let name = "nmpc.rti";
+    parameter_equals_the_scenario_runners(
+        name,
+        |c| assert_eq!(c.set_bool(&[name], &[true]), Status::Ok),
+        |n| n.rti = true,
     );
 }
 
