@@ -47,6 +47,18 @@ def test_bad_options_name_the_option(tmp_path, capsys, args, message):
     assert message in capsys.readouterr().err
 
 
+def test_a_start_beyond_the_plants_limits_is_one_line_before_the_run(tmp_path, capsys):
+    # --state0 takes |value| <= 1e4; the plant stops beyond 20 m/s, and says so at reset.
+    thrust = tmp_path / "thrust.csv"
+    _write_thrust(thrust, [[0, 0, 0, 0, 0, 0, 0], [0.01, 0, 0, 0, 0, 0, 0]])
+    out = tmp_path / "o.csv"
+    assert main(["open-loop", "--thrust", str(thrust), "--out", str(out), "--quiet",
+                 "--state0", "0,0,0,0,30,0,0,0"]) == 2
+    err = capsys.readouterr().err
+    assert "state0 speed |(u, v, w)| is 30 m/s" in err and "max_speed = 20 m/s" in err
+    assert "diverged" not in err and not out.exists()
+
+
 def test_bad_thrust_csv_is_reported(tmp_path, capsys):
     thrust = tmp_path / "thrust.csv"
     _write_thrust(thrust, [[0, 0, 0, 0, 0, 0, 0], [0.02, 0, 0, 0, 0, 0, 0], [0.03, 0, 0, 0, 0, 0, 0]])

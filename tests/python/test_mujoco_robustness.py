@@ -33,6 +33,25 @@ def plant():
     return p
 
 
+@pytest.mark.parametrize("state0, named", [
+    ([0, 0, 0, 0, 20.5, 0, 0, 0], "max_speed = 20 m/s"),
+    ([0, 0, 0, 0, 12, 12, 12, 0], "max_speed = 20 m/s"),  # |(u, v, w)| = 20.8
+    ([0, 0, 0, 0, 0, 0, 0, -21], "max_rate = 20 rad/s"),
+    ([8e3, 7e3, 0, 0, 0, 0, 0, 0], "max_distance = 10000 m"),
+])
+def test_a_start_beyond_the_divergence_limits_is_refused_at_reset(plant, state0, named):
+    # The run would stop at its first step with "diverged"; the reset names the limit.
+    with pytest.raises(PlantError, match=re.escape(named)):
+        plant.reset(state0)
+
+
+def test_a_start_within_the_limits_runs(plant):
+    # Just inside each limit: reset and one step pass (the check is no tighter than the run's).
+    s = plant.reset([0, 0, 0, 0, 19.9, 0, 0, 19.9])
+    assert s.x[4] == pytest.approx(19.9) and s.x[7] == pytest.approx(19.9)
+    plant.step(np.zeros(6), 0.01)
+
+
 def test_nan_thrust_raises_a_clear_error(plant):
     with pytest.raises(PlantError, match=r"thrust\[3\] is nan"):
         plant.step([0, 0, np.nan, 0, 0, 0], 0.01)

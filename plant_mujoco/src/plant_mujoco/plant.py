@@ -216,6 +216,7 @@ class Plant:
         x0 = np.asarray(state0, dtype=float)
         if x0.shape != (8,) or not np.all(np.isfinite(x0)):
             raise PlantError(f"state0 must be 8 finite numbers [x, y, z, psi, u, v, w, r], got {state0}")
+        self._check_start(x0)
         if not (math.isfinite(roll) and math.isfinite(pitch)):
             raise PlantError(f"roll and pitch must be finite, got {roll}, {pitch}")
         if self.fidelity == "matched" and (roll != 0.0 or pitch != 0.0):
@@ -232,6 +233,19 @@ class Plant:
         self._place_hov(0.0)
         self._forward()
         return self.state()
+
+    def _check_start(self, x0: np.ndarray) -> None:
+        """A start beyond the divergence limits is refused here, naming the limit: the run
+        would stop at its first step with "diverged" (the CLI took speeds up to 1e4 m/s)."""
+        c = self.config
+        for what, value, name, limit, unit in (
+            ("speed |(u, v, w)|", float(np.linalg.norm(x0[4:7])), "max_speed", c.max_speed, "m/s"),
+            ("yaw rate |r|", abs(float(x0[7])), "max_rate", c.max_rate, "rad/s"),
+            ("distance |(x, y, z)|", float(np.linalg.norm(x0[:3])), "max_distance", c.max_distance, "m"),
+        ):
+            if value > limit:
+                raise PlantError(f"state0 {what} is {value:g} {unit}, beyond the plant's limit "
+                                 f"PlantConfig.{name} = {limit:g} {unit}")
 
     def set_state(self, x, t: float, roll: float = 0.0, pitch: float = 0.0) -> PlantState:
         """Place the UUV at state `x` and the dock at its pose for time `t` (for replay and
