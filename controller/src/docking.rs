@@ -297,8 +297,13 @@ impl DockingController {
         x_meas: &State,
         dock: &DockState,
         x_d: &State,
+        held: bool,
     ) -> (State, SampleStatus) {
-        let status = self.guard.check(t, x_meas, dock.is_finite());
+        let status = if held {
+            self.guard.check_held(t, x_meas, dock.is_finite())
+        } else {
+            self.guard.check(t, x_meas, dock.is_finite())
+        };
         match status {
             SampleStatus::Accepted | SampleStatus::Reacquired => {
                 return (self.feedback.sample(x_meas, dock, x_d), status)
@@ -318,8 +323,20 @@ impl DockingController {
 
     /// One control tick at time `t` with the measured state and the dock's state.
     pub fn step(&mut self, t: f64, x_meas: &State, dock: &DockState) -> TickOutput {
+        self.tick(t, x_meas, dock, false)
+    }
+
+    /// [`Self::step`] for a later tick of the last tick's sample, which a master
+    /// holds over a communication step of several ticks (an FMU's `doStep` with
+    /// h = k Ts): the measurement guard does not take the repeats for a frozen
+    /// sensor ([`MeasurementGuard::check_held`]).
+    pub fn step_held(&mut self, t: f64, x_meas: &State, dock: &DockState) -> TickOutput {
+        self.tick(t, x_meas, dock, true)
+    }
+
+    fn tick(&mut self, t: f64, x_meas: &State, dock: &DockState, held: bool) -> TickOutput {
         let x_d = self.plan.reference(t);
-        let (x_q, sample) = self.guarded_sample(t, x_meas, dock, &x_d);
+        let (x_q, sample) = self.guarded_sample(t, x_meas, dock, &x_d, held);
         self.x_used = x_q;
         self.stats.measurement = *self.guard.stats();
         let mut out = TickOutput {

@@ -5,7 +5,11 @@
 //!
 //! - **lost**: a non-finite entry (state or dock) — the feedback holds, as before;
 //! - **frozen**: the whole measured vector is bit-identical to the previous
-//!   `frozen_after` samples (a stuck sensor or navigation computer); treated as lost;
+//!   `frozen_after` samples (a stuck sensor or navigation computer); treated as lost.
+//!   A master holding its inputs over a communication step of several ticks
+//!   presents one sample: its later ticks go through [`MeasurementGuard::check_held`],
+//!   which does not count them (an FMU step of more than `frozen_after` ticks took
+//!   its own held inputs for a frozen sensor);
 //! - **rejected**: the plausibility gate fails — the sample is further from the last
 //!   accepted one than the vehicle can physically move in the time between them:
 //!
@@ -267,7 +271,19 @@ impl MeasurementGuard {
 
     /// Classify the sample `x` measured at `t`; `finite` also covers the dock input.
     pub fn check(&mut self, t: f64, x: &State, finite: bool) -> SampleStatus {
-        let status = self.classify(t, x, finite);
+        self.check_sample(t, x, finite, false)
+    }
+
+    /// [`Self::check`] for a later tick of the same sample: the inputs a master
+    /// holds over a communication step of several ticks. A bit-identical repeat
+    /// does not count toward `frozen_after` (it is no new sample from a stuck
+    /// sensor); anything else is classified as by `check`.
+    pub fn check_held(&mut self, t: f64, x: &State, finite: bool) -> SampleStatus {
+        self.check_sample(t, x, finite, true)
+    }
+
+    fn check_sample(&mut self, t: f64, x: &State, finite: bool, held: bool) -> SampleStatus {
+        let status = self.classify(t, x, finite, held);
         match status {
             SampleStatus::Lost => self.stats.lost += 1,
             SampleStatus::Frozen => self.stats.frozen += 1,
@@ -292,12 +308,16 @@ impl MeasurementGuard {
         status
     }
 
-    fn classify(&mut self, t: f64, x: &State, finite: bool) -> SampleStatus {
+    fn classify(&mut self, t: f64, x: &State, finite: bool, held: bool) -> SampleStatus {
         if !finite || !x.iter().all(|v| v.is_finite()) {
             return SampleStatus::Lost;
         }
         let same = self.previous.as_ref() == Some(x);
-        self.repeats = if same { self.repeats + 1 } else { 0 };
+        self.repeats = match (same, held) {
+            (true, false) => self.repeats + 1,
+            (true, true) => self.repeats,
+            (false, _) => 0,
+        };
         self.previous = Some(*x);
         let n = self.settings.frozen_after;
         if n > 0 && self.repeats >= n {
@@ -462,6 +482,33 @@ mod tests {
         let mut next = at(0.02);
         next[4] += 0.35;
         assert_eq!(g.check(0.05, &next, true), SampleStatus::Accepted);
+    }
+
+    #[test]
+    fn a_sample_held_over_many_ticks_is_not_a_frozen_sensor() {
+        // One sample held over a 100-tick communication step: none of its ticks
+        // is frozen. The same value presented afresh at 20 more communication
+        // points is a stuck sensor.
+        let set = MeasurementSettings::default();
+        let mut g = MeasurementGuard::new(set.clone()).unwrap();
+        let x = at(0.3);
+        assert_eq!(g.check(0.0, &x, true), SampleStatus::Accepted);
+        for k in 1..100 {
+            assert_eq!(
+                g.check_held(k as f64 * 0.01, &x, true),
+                SampleStatus::Accepted
+            );
+        }
+        assert_eq!(g.stats().frozen, 0);
+        let mut last = SampleStatus::Accepted;
+        for k in 0..set.frozen_after {
+            last = g.check(1.0 + k as f64 * 0.01, &x, true);
+        }
+        assert_eq!(last, SampleStatus::Frozen);
+        assert_eq!(g.stats().frozen, 1);
+        // A held tick is still judged: non-finite is lost, a new value is gated.
+        assert_eq!(g.check_held(1.3, &at(f64::NAN), true), SampleStatus::Lost);
+        assert_eq!(g.check_held(1.3, &at(50.0), true), SampleStatus::Rejected);
     }
 
     #[test]

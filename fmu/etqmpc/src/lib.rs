@@ -99,6 +99,8 @@ struct Data {
     transmissions: i32,
     solver_failures: i32,
     rejected_samples: i32,
+    frozen_samples: i32,
+    gated_samples: i32,
     link_messages_lost: i32,
     link_bits_sent: i32,
     params: Params,
@@ -210,6 +212,8 @@ impl Controller {
         self.data.solves = count(st.solves);
         self.data.solver_failures = count(st.solver_failures);
         self.data.rejected_samples = count(c.feedback().lost_samples());
+        self.data.frozen_samples = count(st.measurement.frozen);
+        self.data.gated_samples = count(st.measurement.rejected);
         match &run.link {
             None => self.data.transmissions = count(c.transmissions()),
             Some(link) => {
@@ -508,6 +512,34 @@ impl Model for Controller {
                      re-solve)",
                 ),
         );
+        // The measurement guard (issue #7): what it did, and a switch.
+        let guard_counters: [Counter; 2] = [
+            (
+                "guard.frozenSamples",
+                |m| &mut m.data.frozen_samples,
+                "controller ticks on a sample the measurement guard took as frozen (uuv.* \
+                 bit-identical at 20 communication points in a row), the model's prediction \
+                 used instead",
+            ),
+            (
+                "guard.gatedSamples",
+                |m| &mut m.data.gated_samples,
+                "controller ticks on a sample the measurement guard's plausibility gate \
+                 rejected (further from the last accepted one than the vehicle can move), the \
+                 model's prediction used instead",
+            ),
+        ];
+        for (name, place, what) in guard_counters {
+            v.push(Variable::integer(name, place).output().describe(what));
+        }
+        v.push(
+            Variable::boolean("guard.enabled", |m: &mut Self| &mut m.data.params.guard)
+                .parameter()
+                .describe(
+                    "the measurement guard's frozen-sensor check and plausibility gate; false: \
+                     every finite sample is used as it comes (non-finite ones are still lost)",
+                ),
+        );
         v
     }
 
@@ -533,6 +565,8 @@ impl Model for Controller {
                 transmissions: 0,
                 solver_failures: 0,
                 rejected_samples: 0,
+                frozen_samples: 0,
+                gated_samples: 0,
                 link_messages_lost: 0,
                 link_bits_sent: 0,
                 params: Params::default(),
@@ -610,14 +644,28 @@ impl Model for Controller {
         let k = k as usize;
         let mut sum = Thrust::zeros();
         let mut triggered = false;
+        let guarded = |c: &DockingController| {
+            let m = &c.stats().measurement;
+            (m.frozen, m.rejected)
+        };
+        let guarded_before = guarded(&run.ctrl);
         for j in 0..k {
             let t_tick = self.data.ticks as f64 * ts;
+            // The inputs are one sample, held over the step's ticks: its later
+            // ticks are no new samples of a frozen sensor.
+            let tick = |c: &mut DockingController, x: &State| {
+                if j == 0 {
+                    c.step(t_tick, x, &dock)
+                } else {
+                    c.step_held(t_tick, x, &dock)
+                }
+            };
             let out = match &mut run.link {
-                None => run.ctrl.step(t_tick, &x, &dock),
+                None => tick(&mut run.ctrl, &x),
                 Some(link) => {
                     let x_d = run.ctrl.plan().reference(t_tick);
                     let x_meas = link.sample(&x, &dock, &x_d, &run.model);
-                    let out = run.ctrl.step(t_tick, &x_meas, &dock);
+                    let out = tick(&mut run.ctrl, &x_meas);
                     link.record(&out.thrust);
                     out
                 }
@@ -631,6 +679,16 @@ impl Model for Controller {
             }
             triggered |= out.triggered();
             self.data.local_mode = out.local_mode;
+        }
+        let (frozen, gated) = guarded(&run.ctrl);
+        let (frozen, gated) = (frozen - guarded_before.0, gated - guarded_before.1);
+        if frozen + gated > 0 {
+            log.warning(format!(
+                "measurement guard at t = {t} s: {frozen} tick(s) on a sample taken as frozen \
+                 (bit-identical at 20 communication points in a row), {gated} on a sample \
+                 the plausibility gate rejected; the controller used its model's prediction \
+                 instead (parameter `guard.enabled` = false turns the guard off)"
+            ));
         }
         let umax = run.model.thrusters().u_max();
         let thrust = if k == 1 {
@@ -708,6 +766,9 @@ mod tests {
             "nmpc.lawWarmStartMinHorizon",
             "nmpc.adjointIterationsMinHorizon",
             "nmpc.rti",
+            "guard.frozenSamples",
+            "guard.gatedSamples",
+            "guard.enabled",
         ] {
             expected.push(n.into());
         }
@@ -727,8 +788,8 @@ mod tests {
     fn model_description_has_every_output() {
         let md = xml::model_description::<Controller>();
         assert!(md.contains(r#"modelIdentifier="etqmpc""#));
-        // 6 thrust + 4 tau + 8 ref + 2 Booleans + 6 counters.
-        assert_eq!(xml::output_indices(&Controller::variables()).len(), 26);
+        // 6 thrust + 4 tau + 8 ref + 2 Booleans + 6 counters + 2 of the guard.
+        assert_eq!(xml::output_indices(&Controller::variables()).len(), 28);
         assert!(md.contains(r#"<ScalarVariable name="quant.frame""#));
     }
 }

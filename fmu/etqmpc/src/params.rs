@@ -34,6 +34,9 @@ pub(crate) struct Params {
     pub(crate) adjoint_iterations_min_horizon: i32,
     /// `nmpc.rti`: one SQP iteration (one QP) per solve, the real-time iteration.
     pub(crate) rti: bool,
+    /// `guard.enabled`: the measurement guard's frozen check and gate
+    /// (`measurement.frozen_after`, `measurement.gate`); off: both off.
+    pub(crate) guard: bool,
 }
 
 /// The acoustic link between the sensors and this controller (SPEC §10 extension,
@@ -137,6 +140,7 @@ impl Default for Params {
             law_warm_start_min_horizon: s.nmpc.law_warm_start_min_horizon as i32,
             adjoint_iterations_min_horizon: s.nmpc.adjoint_iterations_min_horizon as i32,
             rti: s.nmpc.rti,
+            guard: s.measurement.gate && s.measurement.frozen_after > 0,
         }
     }
 }
@@ -254,6 +258,10 @@ impl Params {
         s.nmpc.law_warm_start_min_horizon = law_min_horizon;
         s.nmpc.adjoint_iterations_min_horizon = adjoint_min_horizon;
         s.nmpc.rti = self.rti;
+        if !self.guard {
+            s.measurement.gate = false;
+            s.measurement.frozen_after = 0;
+        }
         s.feedback.frame = frame;
         s.validate().map_err(|e| describe(&e.field, &e.message))?;
         Ok((kind, s))

@@ -33,11 +33,13 @@ const REALS_OUT: [&str; 18] = [
     "ref.w",
     "ref.r",
 ];
-const COUNTERS: [&str; 4] = [
+const COUNTERS: [&str; 6] = [
     "solves",
     "transmissions",
     "solverFailures",
     "rejectedSamples",
+    "guard.frozenSamples",
+    "guard.gatedSamples",
 ];
 
 fn controller(name: &str, s: &Scenario) -> Instance {
@@ -651,42 +653,48 @@ fn a_step_that_is_not_a_multiple_of_ts_fails_with_a_reason() {
     // `c` drops: fmi2FreeInstance after the error.
 }
 
-#[test]
-fn a_step_of_five_ticks_runs_them_with_inputs_held() {
+/// Case I in closed loop with the plant FMU at communication step `ticks * Ts`
+/// for `steps` steps: each step's thrust equals, bit for bit, the mean of the
+/// in-process controller's over the step's ticks on the held sample (the first
+/// a `step`, the rest `step_held`). Returns the controller instance, the plant
+/// instance and the in-process controller.
+fn held_steps_equal_the_in_process_controller(
+    ticks: usize,
+    steps: usize,
+) -> (Instance, Instance, DockingController) {
     let s = Scenario::case(1).unwrap();
-    let h = 0.05;
-    let c = controller("h05", &s);
-    let p = Instance::new(Fmu::plant(), "h05-p");
+    let dt = s.dt();
+    let h = ticks as f64 * dt;
+    let c = controller("held", &s);
+    let p = Instance::new(Fmu::plant(), "held-p");
     p.setup(0.0);
     p.enter_init();
     p.set(&PLANT_INIT, &s.uuv0);
     assert_eq!(p.exit_init(), Status::Ok);
-    // The in-process controller, 5 ticks per step on the held sample, mean thrust.
     let x0 = State::from(s.uuv0);
     let mut inproc =
         DockingController::new(ControllerKind::Etqmpc, &s.controller, &x0, &s.dock).unwrap();
     let umax = s.controller.thrusters.u_max;
-    let dt = s.dt();
-    let mut x = vec![];
-    for k in 0..400 {
+    for k in 0..steps {
         let t = k as f64 * h;
-        x = p.get(&PLANT_STATE).1;
+        let x = p.get(&PLANT_STATE).1;
         c.set(&UUV, &x);
         c.set(&HOV, &hov_at(&s, t));
-        assert_eq!(c.step(t, h), Status::Ok);
+        assert_eq!(c.step(t, h), Status::Ok, "{:?}", c.take_log());
         let (_, u) = c.get(&THRUST);
         let xs = State::from_column_slice(&x);
         let dock = s.dock_state(t);
         let mut sum = Thrust::zeros();
-        for j in 0..5 {
-            let out = inproc.step((5 * k + j) as f64 * dt, &xs, &dock);
-            if j == 0 {
-                sum = out.thrust;
+        for j in 0..ticks {
+            let tj = (ticks * k + j) as f64 * dt;
+            let out = if j == 0 {
+                inproc.step(tj, &xs, &dock)
             } else {
-                sum += out.thrust;
-            }
+                inproc.step_held(tj, &xs, &dock)
+            };
+            sum += out.thrust;
         }
-        let mean = (sum / 5.0).map(|v| v.clamp(-umax, umax));
+        let mean = (sum / ticks as f64).map(|v| v.clamp(-umax, umax));
         assert_eq!(u, mean.as_slice(), "step {k}");
         assert!(u.iter().all(|v| v.abs() <= umax));
         let mut inp = u.clone();
@@ -696,6 +704,14 @@ fn a_step_of_five_ticks_runs_them_with_inputs_held() {
     }
     let (_, n) = c.get_int(&["solves"]);
     assert_eq!(n[0] as u64, inproc.stats().solves);
+    (c, p, inproc)
+}
+
+#[test]
+fn a_step_of_five_ticks_runs_them_with_inputs_held() {
+    let (c, p, _) = held_steps_equal_the_in_process_controller(5, 400);
+    let s = Scenario::case(1).unwrap();
+    let (_, n) = c.get_int(&["solves"]);
     let x = p.get(&PLANT_STATE).1;
     let dock = s.dock.pose_at(20.0);
     let err =
@@ -708,6 +724,87 @@ fn a_step_of_five_ticks_runs_them_with_inputs_held() {
     // path, against < 3 cm at h = Ts) and solves (the held sample drifts from the
     // prediction); a controller that ignored the later ticks ends metres away.
     assert!(err < 0.3, "final docking error {err} m");
+}
+
+#[test]
+fn a_step_longer_than_the_frozen_check_is_one_held_sample() {
+    // 30 ticks per step, over `frozen_after` = 20: the inputs held over a step
+    // are one sample, not a frozen sensor (before, ticks 21-30 of every step were
+    // taken as frozen and dead-reckoned, and nothing was reported).
+    let frozen_after = Scenario::case(1)
+        .unwrap()
+        .controller
+        .measurement
+        .frozen_after;
+    assert_eq!(frozen_after, 20);
+    let (c, _, inproc) = held_steps_equal_the_in_process_controller(30, 20);
+    let (_, g) = c.get_int(&["guard.frozenSamples", "guard.gatedSamples"]);
+    assert_eq!(g, [0, 0]);
+    assert_eq!(inproc.stats().measurement.frozen, 0);
+}
+
+/// A controller at h = Ts whose `uuv.*` input is `x(k)` at step k; each step's
+/// status and the guard's counters after the run.
+fn guarded_run(
+    guard: bool,
+    x: impl Fn(usize) -> [f64; 8],
+    steps: usize,
+) -> (Vec<Status>, [i32; 2]) {
+    let s = Scenario::case(1).unwrap();
+    let c = controller_of("guard", &s, |c| {
+        assert_eq!(c.set_bool(&["guard.enabled"], &[guard]), Status::Ok);
+    });
+    let dt = s.dt();
+    let statuses = (0..steps)
+        .map(|k| {
+            let t = k as f64 * dt;
+            c.set(&UUV, &x(k));
+            c.set(&HOV, &hov_at(&s, t));
+            let st = c.step(t, dt);
+            let (_, u) = c.get(&THRUST);
+            assert!(u.iter().all(|v| v.is_finite() && v.abs() <= 500.0));
+            st
+        })
+        .collect();
+    let (_, g) = c.get_int(&["guard.frozenSamples", "guard.gatedSamples"]);
+    let warned = c
+        .take_log()
+        .iter()
+        .filter(|l| l.message.contains("measurement guard"))
+        .count();
+    assert_eq!(
+        warned > 0,
+        g != [0, 0],
+        "a guard event is logged, and only then"
+    );
+    (statuses, [g[0], g[1]])
+}
+
+#[test]
+fn the_guard_reports_a_frozen_sensor_and_a_jump_and_can_be_switched_off() {
+    // 25 bit-identical samples: the 21st on is frozen (20 repeats), 5 of them,
+    // each step answered with fmi2Warning.
+    let still = |_| [0.0; 8];
+    let (st, g) = guarded_run(true, still, 25);
+    assert_eq!(g, [5, 0]);
+    assert!(st[..20].iter().all(|s| *s == Status::Ok), "{st:?}");
+    assert!(st[20..].iter().all(|s| *s == Status::Warning), "{st:?}");
+    // A 5 m jump of uuv.x at step 10 in a slowly moving state (no repeats):
+    // gated until the re-acquire rule takes it after 20 consistent samples.
+    let jump = |k: usize| {
+        let mut x = [0.0; 8];
+        x[0] = 1e-4 * k as f64 + if k >= 10 { 5.0 } else { 0.0 };
+        x
+    };
+    let (st, g) = guarded_run(true, jump, 40);
+    assert_eq!(g, [0, 19]);
+    assert_eq!(st[10], Status::Warning);
+    // Off: every finite sample is used; nothing counted or logged.
+    for x in [&still as &dyn Fn(usize) -> [f64; 8], &jump] {
+        let (st, g) = guarded_run(false, x, 40);
+        assert_eq!(g, [0, 0]);
+        assert!(st.iter().all(|s| *s == Status::Ok), "{st:?}");
+    }
 }
 
 #[test]
