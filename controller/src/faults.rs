@@ -83,6 +83,9 @@ pub struct MeasurementSettings {
     pub max_dead_reckoning: usize,
 }
 
+/// The default `frozen_after`: 0.2 s of bit-identical samples at 100 Hz.
+pub const DEFAULT_FROZEN_AFTER: usize = 20;
+
 impl Default for MeasurementSettings {
     fn default() -> Self {
         Self {
@@ -96,7 +99,7 @@ impl Default for MeasurementSettings {
             velocity_margin: 0.2,
             yaw_rate_margin: 0.2,
             reacquire_after: 20,
-            frozen_after: 20,
+            frozen_after: DEFAULT_FROZEN_AFTER,
             dead_reckoning: true,
             max_dead_reckoning: 100,
         }

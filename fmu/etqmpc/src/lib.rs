@@ -35,6 +35,9 @@
 //!   (fmi2Error naming the field).
 
 use controller::docking::DockingController;
+// The FMU keeps `measurement.frozen_after` at its default; `guard.enabled` turns
+// the check (and the gate) on or off.
+use controller::faults::DEFAULT_FROZEN_AFTER;
 use controller::feedback::DockState;
 use controller::frames::wrap_angle;
 use controller::link::LinkedSensor;
@@ -513,25 +516,28 @@ impl Model for Controller {
                 ),
         );
         // The measurement guard (issue #7): what it did, and a switch.
-        let guard_counters: [Counter; 2] = [
-            (
-                "guard.frozenSamples",
-                |m| &mut m.data.frozen_samples,
+        v.push(
+            Variable::integer("guard.frozenSamples", |m: &mut Self| {
+                &mut m.data.frozen_samples
+            })
+            .output()
+            .describe(format!(
                 "controller ticks on a sample the measurement guard took as frozen (uuv.* \
-                 bit-identical at 20 communication points in a row), the model's prediction \
-                 used instead",
-            ),
-            (
-                "guard.gatedSamples",
-                |m| &mut m.data.gated_samples,
+                 bit-identical at {DEFAULT_FROZEN_AFTER} communication points in a row), the model's \
+                 prediction used instead"
+            )),
+        );
+        v.push(
+            Variable::integer("guard.gatedSamples", |m: &mut Self| {
+                &mut m.data.gated_samples
+            })
+            .output()
+            .describe(
                 "controller ticks on a sample the measurement guard's plausibility gate \
                  rejected (further from the last accepted one than the vehicle can move), the \
                  model's prediction used instead",
             ),
-        ];
-        for (name, place, what) in guard_counters {
-            v.push(Variable::integer(name, place).output().describe(what));
-        }
+        );
         v.push(
             Variable::boolean("guard.enabled", |m: &mut Self| &mut m.data.params.guard)
                 .parameter()
@@ -685,7 +691,7 @@ impl Model for Controller {
         if frozen + gated > 0 {
             log.warning(format!(
                 "measurement guard at t = {t} s: {frozen} tick(s) on a sample taken as frozen \
-                 (bit-identical at 20 communication points in a row), {gated} on a sample \
+                 (bit-identical at {DEFAULT_FROZEN_AFTER} communication points in a row), {gated} on a sample \
                  the plausibility gate rejected; the controller used its model's prediction \
                  instead (parameter `guard.enabled` = false turns the guard off)"
             ));
