@@ -66,6 +66,8 @@ def _check_docking(s):
     assert s["max_abs_thrust"] <= 500.0
     assert s["max_roll_deg"] < 10.0 and s["max_pitch_deg"] < 10.0
     assert s["solver_failures"] == 0 and s["rejected_samples"] == 0
+    # The plant's samples are all new and plausible, docking contact included.
+    assert s["frozen_samples"] == 0 and s["gated_samples"] == 0
 
 
 

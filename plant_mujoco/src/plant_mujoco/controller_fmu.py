@@ -35,7 +35,8 @@ UUV_INPUTS = tuple(f"uuv.{n}" for n in STATE_NAMES)
 HOV_INPUTS = ("hov.x", "hov.y", "hov.z", "hov.psi", "hov.u", "hov.v")
 THRUST_OUTPUTS = tuple(f"thrust[{i}]" for i in range(1, 7))
 REF_OUTPUTS = tuple(f"ref.{n}" for n in STATE_NAMES)
-COUNTERS = ("solves", "transmissions", "solverFailures", "rejectedSamples", "link.messagesLost", "link.bitsSent")
+COUNTERS = ("solves", "transmissions", "solverFailures", "rejectedSamples", "link.messagesLost", "link.bitsSent",
+            "guard.frozenSamples", "guard.gatedSamples")
 #: The acoustic link's FMU parameters (issue #7; all zero: no link), by LinkConfig field.
 LINK_REALS = {"loss": "link.loss", "burst_length": "link.burstLength", "latency": "link.latency",
               "bandwidth": "link.bandwidth"}

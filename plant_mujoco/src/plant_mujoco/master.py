@@ -309,6 +309,9 @@ def summarize(run: DockRun, plant_config: PlantConfig | None = None) -> dict:
         "transmissions": run.counters.get("transmissions"),
         "solver_failures": run.counters.get("solverFailures"),
         "rejected_samples": run.counters.get("rejectedSamples"),
+        # The measurement guard's verdicts: ticks on a frozen or implausible sample.
+        "frozen_samples": run.counters.get("guard.frozenSamples"),
+        "gated_samples": run.counters.get("guard.gatedSamples"),
         "link": {"loss": cfg.link.loss, "burst_length": cfg.link.burst_length, "latency_s": cfg.link.latency,
                  "bandwidth_bps": cfg.link.bandwidth, "seed": cfg.link.seed,
                  "compensate_latency": cfg.link.compensate_latency, "ideal": cfg.link.is_ideal()},
