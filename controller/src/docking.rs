@@ -81,6 +81,11 @@ pub struct ControllerSettings {
     pub measurement: MeasurementSettings,
 }
 
+/// The longest horizon at which ETQMPC with `nmpc.rti` was measured to track as
+/// with the converged SQP (Case I and II, 16 perturbed starts each:
+/// docs/performance.md); beyond it [`ControllerSettings::caveats`] warns.
+pub const RTI_EVENT_TRIGGER_MAX_HORIZON: usize = 20;
+
 impl ControllerSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.model.validate().map_err(|e| e.within("model"))?;
@@ -98,6 +103,24 @@ impl ControllerSettings {
         self.measurement
             .validate()
             .map_err(|e| e.within("measurement"))
+    }
+
+    /// Valid settings measured to work poorly for `kind`, each a message naming
+    /// them: the FMU logs them as a warning at `fmi2ExitInitializationMode`, the
+    /// CLI prints them before a run.
+    pub fn caveats(&self, kind: ControllerKind) -> Vec<String> {
+        let mut out = Vec::new();
+        let n = &self.nmpc;
+        if kind == ControllerKind::Etqmpc && n.rti && n.horizon > RTI_EVENT_TRIGGER_MAX_HORIZON {
+            out.push(format!(
+                "`nmpc.rti` with the event trigger at N = {}: it was measured to track as the \
+                 converged SQP only up to N = {RTI_EVENT_TRIGGER_MAX_HORIZON}, and from N = 50 up \
+                 Case I's position MSE is 1.5-900x the converged SQP's (an unconverged plan \
+                 predicts its own states, so no deviation triggers its re-solve)",
+                n.horizon
+            ));
+        }
+        out
     }
 
     /// The nominal model these settings describe.

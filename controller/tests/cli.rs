@@ -146,6 +146,26 @@ fn good_file_runs_and_writes() {
     assert!(wrote);
 }
 
+#[test]
+fn a_setting_measured_to_work_poorly_is_warned_and_runs() {
+    // RTI with the event trigger beyond N = 20 (docs/performance.md): warned on
+    // stderr, naming the setting, and run as asked; at N = 20 no warning.
+    let (ok, err, wrote) = dock_with(
+        "rti50.toml",
+        "duration = 0.1\n[controller.nmpc]\nrti = true\nhorizon = 50\n",
+    );
+    assert!(ok && wrote, "{err}");
+    assert!(
+        err.contains("etqmpc: warning: `nmpc.rti` with the event trigger at N = 50"),
+        "{err}"
+    );
+    let (ok, err, _) = dock_with(
+        "rti20.toml",
+        "duration = 0.1\n[controller.nmpc]\nrti = true\nhorizon = 20\n",
+    );
+    assert!(ok && !err.contains("warning"), "{err}");
+}
+
 /// Run the binary with `args` and a fresh --out; (success, stderr, the --out path).
 fn etqmpc(name: &str, args: &[&str]) -> (bool, String, PathBuf) {
     let out = tmp(name).join("out");

@@ -143,6 +143,11 @@ impl Args {
             s.controller.feedback.frame = parse_frame(f)?;
         }
         s.validate().map_err(|e| e.to_string())?;
+        // For every command: all but `dock --controller mpc|bsc` and `reliability
+        // --controllers mpc` run ETQMPC.
+        for caveat in s.controller.caveats(ControllerKind::Etqmpc) {
+            eprintln!("etqmpc: warning: {caveat}");
+        }
         Ok(s)
     }
 }

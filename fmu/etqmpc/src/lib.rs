@@ -598,9 +598,13 @@ impl Model for Controller {
         };
     }
 
-    fn exit_initialization(&mut self, _log: &mut Log) -> Result<(), String> {
+    fn exit_initialization(&mut self, log: &mut Log) -> Result<(), String> {
         let start = self.inputs();
         let run = Run::reuse_or_build(self.run.take(), &self.data.params, &start)?;
+        let (kind, settings) = self.data.params.settings()?;
+        for caveat in settings.caveats(kind) {
+            log.warning(format!("parameter {caveat}"));
+        }
         let x_d = run.ctrl.plan().reference(0.0);
         self.data.reference.copy_from_slice(x_d.as_slice());
         self.data.thrust = [0.0; 6];

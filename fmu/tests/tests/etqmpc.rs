@@ -545,6 +545,34 @@ fn the_rti_parameter_equals_the_scenario_runners() {
 }
 
 #[test]
+fn rti_beyond_its_measured_horizons_is_warned_at_exit_init() {
+    // ETQMPC with `nmpc.rti` above N = 20 tracks far worse (docs/performance.md):
+    // exitInit says so with fmi2Warning and runs; at N = 20, and for periodic MPC
+    // (controller 1) at N = 50, it is fmi2OK.
+    let s = Scenario::case(1).unwrap();
+    for (controller, n, warned) in [(0, 50, true), (0, 20, false), (1, 50, false)] {
+        let (c, st) = try_controller("rti-n", &s, &s.uuv0, |c| {
+            assert_eq!(c.set_bool(&["nmpc.rti"], &[true]), Status::Ok);
+            assert_eq!(
+                c.set_int(&["N", "controller"], &[n, controller]),
+                Status::Ok
+            );
+        });
+        let log = c.take_log();
+        let said = log
+            .iter()
+            .any(|l| l.message.contains("parameter `nmpc.rti`"));
+        assert_eq!(
+            st,
+            if warned { Status::Warning } else { Status::Ok },
+            "{log:?}"
+        );
+        assert_eq!(said, warned, "{log:?}");
+        assert_eq!(c.step(0.0, s.dt()), Status::Ok);
+    }
+}
+
+#[test]
 fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
     // Off at Case I's N = 5 by default (from N = 8); switched on for every N here.
     let nmpc = Scenario::case(1).unwrap().controller.nmpc;
