@@ -65,7 +65,7 @@ pub struct NmpcSettings {
     /// docs/performance.md). An unconverged plan predicts its own states exactly
     /// on the nominal model, so no deviation triggers its re-solve and it runs open
     /// loop until its horizon is used up. Periodic MPC re-solves every tick and
-    /// tracks alike with it at every N.
+    /// tracks alike with it (measured at N = 5 and 100).
     pub rti: bool,
     /// Backtracking line search on an l1 merit function (default true): with the
     /// terminal-set slack active the cost is dominated by a norm, and full steps
