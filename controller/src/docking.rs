@@ -109,18 +109,7 @@ impl ControllerSettings {
     /// them: the FMU logs them as a warning at `fmi2ExitInitializationMode`, the
     /// CLI prints them before a run.
     pub fn caveats(&self, kind: ControllerKind) -> Vec<String> {
-        let mut out = Vec::new();
-        let n = &self.nmpc;
-        if kind == ControllerKind::Etqmpc && n.rti && n.horizon > RTI_EVENT_TRIGGER_MAX_HORIZON {
-            out.push(format!(
-                "`nmpc.rti` with the event trigger at N = {}: it was measured to track as the \
-                 converged SQP only up to N = {RTI_EVENT_TRIGGER_MAX_HORIZON}, and from N = 50 up \
-                 Case I's position MSE is 1.5-900x the converged SQP's (an unconverged plan \
-                 predicts its own states, so no deviation triggers its re-solve)",
-                n.horizon
-            ));
-        }
-        out
+        caveats(&self.nmpc, kind)
     }
 
     /// The nominal model these settings describe.
@@ -129,6 +118,21 @@ impl ControllerSettings {
             Thrusters::new(self.thrusters.clone()).map_err(|e| e.within("thrusters"))?;
         Uuv::new(self.model.clone(), thrusters).map_err(|e| e.within("model"))
     }
+}
+
+/// [`ControllerSettings::caveats`] of NMPC settings `n` for `kind`.
+fn caveats(n: &NmpcSettings, kind: ControllerKind) -> Vec<String> {
+    let mut out = Vec::new();
+    if kind == ControllerKind::Etqmpc && n.rti && n.horizon > RTI_EVENT_TRIGGER_MAX_HORIZON {
+        out.push(format!(
+            "`nmpc.rti` with the event trigger at N = {}: it was measured to track as the \
+             converged SQP only up to N = {RTI_EVENT_TRIGGER_MAX_HORIZON}, and from N = 50 up \
+             Case I's position MSE is 1.5-900x the converged SQP's (an unconverged plan \
+             predicts its own states, so no deviation triggers its re-solve)",
+            n.horizon
+        ));
+    }
+    out
 }
 
 /// What one tick produced.
@@ -281,9 +285,14 @@ impl DockingController {
         &self.feedback
     }
 
-    /// Ticks run so far (calls of [`Self::step`]).
+    /// Ticks run so far (calls of [`Self::step`] and [`Self::step_held`]).
     pub fn ticks(&self) -> u64 {
         self.tick
+    }
+
+    /// [`ControllerSettings::caveats`] of the settings this controller runs.
+    pub fn caveats(&self) -> Vec<String> {
+        caveats(self.nmpc.settings(), self.kind)
     }
 
     /// Channel updates transmitted: quantized changes plus local-law full reads.

@@ -601,8 +601,7 @@ impl Model for Controller {
     fn exit_initialization(&mut self, log: &mut Log) -> Result<(), String> {
         let start = self.inputs();
         let run = Run::reuse_or_build(self.run.take(), &self.data.params, &start)?;
-        let (kind, settings) = self.data.params.settings()?;
-        for caveat in settings.caveats(kind) {
+        for caveat in run.ctrl.caveats() {
             log.warning(format!("parameter {caveat}"));
         }
         let x_d = run.ctrl.plan().reference(0.0);

@@ -520,28 +520,31 @@ fn parameter_equals_the_scenario_runners(
     assert!(moved, "{name}: the setting does not change the run");
 }
 
-#[test]
-fn the_active_set_parameter_equals_the_scenario_runners() {
-    // On by default; switched off here.
-    assert!(Scenario::case(1).unwrap().controller.nmpc.qp_active_set);
-    let name = "nmpc.qpActiveSet";
+/// A Boolean NMPC parameter set to the other of Case I's value of `field`
+/// against the scenario runner with that setting
+/// ([`parameter_equals_the_scenario_runners`]).
+fn boolean_parameter_flipped(
+    name: &str,
+    field: fn(&mut controller::nmpc::NmpcSettings) -> &mut bool,
+) {
+    let flipped = !*field(&mut Scenario::case(1).unwrap().controller.nmpc);
     parameter_equals_the_scenario_runners(
         name,
-        |c| assert_eq!(c.set_bool(&[name], &[false]), Status::Ok),
-        |n| n.qp_active_set = false,
+        |c| assert_eq!(c.set_bool(&[name], &[flipped]), Status::Ok),
+        |n| *field(n) = flipped,
     );
 }
 
 #[test]
+fn the_active_set_parameter_equals_the_scenario_runners() {
+    // On by default: switched off.
+    boolean_parameter_flipped("nmpc.qpActiveSet", |n| &mut n.qp_active_set);
+}
+
+#[test]
 fn the_rti_parameter_equals_the_scenario_runners() {
-    // Off by default (the SQP iterates to the KKT tolerance); switched on here.
-    assert!(!Scenario::case(1).unwrap().controller.nmpc.rti);
-    let name = "nmpc.rti";
-    parameter_equals_the_scenario_runners(
-        name,
-        |c| assert_eq!(c.set_bool(&[name], &[true]), Status::Ok),
-        |n| n.rti = true,
-    );
+    // Off by default (the SQP iterates to the KKT tolerance): switched on.
+    boolean_parameter_flipped("nmpc.rti", |n| &mut n.rti);
 }
 
 #[test]
@@ -756,7 +759,7 @@ fn a_step_of_five_ticks_runs_them_with_inputs_held() {
 
 #[test]
 fn a_step_longer_than_the_frozen_check_is_one_held_sample() {
-    // 30 ticks per step, over `frozen_after` = 20: the inputs held over a step
+    // `frozen_after` + 10 ticks per step (30 at the default 20): the inputs held over a step
     // are one sample, not a frozen sensor (before, ticks 21-30 of every step were
     // taken as frozen and dead-reckoned, and nothing was reported).
     let frozen_after = Scenario::case(1)
@@ -764,8 +767,7 @@ fn a_step_longer_than_the_frozen_check_is_one_held_sample() {
         .controller
         .measurement
         .frozen_after;
-    assert_eq!(frozen_after, 20);
-    let (c, _, inproc) = held_steps_equal_the_in_process_controller(30, 20);
+    let (c, _, inproc) = held_steps_equal_the_in_process_controller(frozen_after + 10, 20);
     let (_, g) = c.get_int(&["guard.frozenSamples", "guard.gatedSamples"]);
     assert_eq!(g, [0, 0]);
     assert_eq!(inproc.stats().measurement.frozen, 0);
@@ -790,7 +792,8 @@ fn guarded_run(
             c.set(&HOV, &hov_at(&s, t));
             let st = c.step(t, dt);
             let (_, u) = c.get(&THRUST);
-            assert!(u.iter().all(|v| v.is_finite() && v.abs() <= 500.0));
+            let umax = s.controller.thrusters.u_max;
+            assert!(u.iter().all(|v| v.is_finite() && v.abs() <= umax));
             st
         })
         .collect();

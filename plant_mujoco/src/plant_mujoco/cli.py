@@ -206,7 +206,7 @@ def _dock(args: argparse.Namespace) -> int:
               f"{s['rejected_samples']} ticks without a sample")
     if s["frozen_samples"] or s["gated_samples"]:
         print(f"  measurement guard: {s['frozen_samples']} ticks on a frozen sample, {s['gated_samples']} on one"
-              " its plausibility gate rejected (the model's prediction used instead)")
+              " the plausibility gate rejected (the model's prediction used instead)")
     print(f"  {s['render_note'] or 'renders: ' + ', '.join(s['renders'])}; results in {args.out}/")
     return 0
 

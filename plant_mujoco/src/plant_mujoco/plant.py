@@ -234,15 +234,18 @@ class Plant:
         self._forward()
         return self.state()
 
+    def _limits(self, x: np.ndarray, rate: float) -> tuple:
+        """(what, value, PlantConfig field, its limit, unit) of the divergence checks for the
+        SPEC §1 state `x` and the body rate `rate` (|r| at a start, the gyro's norm in a run)."""
+        c = self.config
+        return (("speed |(u, v, w)|", float(np.linalg.norm(x[4:7])), "max_speed", c.max_speed, "m/s"),
+                ("rate", rate, "max_rate", c.max_rate, "rad/s"),
+                ("distance |(x, y, z)|", float(np.linalg.norm(x[:3])), "max_distance", c.max_distance, "m"))
+
     def _check_start(self, x0: np.ndarray) -> None:
         """A start beyond the divergence limits is refused here, naming the limit: the run
         would stop at its first step with "diverged" (the CLI took speeds up to 1e4 m/s)."""
-        c = self.config
-        for what, value, name, limit, unit in (
-            ("speed |(u, v, w)|", float(np.linalg.norm(x0[4:7])), "max_speed", c.max_speed, "m/s"),
-            ("yaw rate |r|", abs(float(x0[7])), "max_rate", c.max_rate, "rad/s"),
-            ("distance |(x, y, z)|", float(np.linalg.norm(x0[:3])), "max_distance", c.max_distance, "m"),
-        ):
+        for what, value, name, limit, unit in self._limits(x0, abs(float(x0[7]))):
             if value > limit:
                 raise PlantError(f"state0 {what} is {value:g} {unit}, beyond the plant's limit "
                                  f"PlantConfig.{name} = {limit:g} {unit}")
@@ -445,13 +448,8 @@ class Plant:
         data = self.physics.data
         if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
             raise PlantError(f"non-finite state at t = {self.time:.4f} s")
-        s = self.state()
-        speed = float(np.linalg.norm(s.x[4:7]))
         rate = float(np.linalg.norm(self.physics.named.data.sensordata["uuv/gyro"]))
-        dist = float(np.linalg.norm(s.x[:3]))
-        if speed > self.config.max_speed or rate > self.config.max_rate or dist > self.config.max_distance:
-            raise PlantError(
-                f"plant diverged at t = {self.time:.4f} s: speed {speed:.3g} m/s (limit "
-                f"{self.config.max_speed}), rate {rate:.3g} rad/s (limit {self.config.max_rate}), "
-                f"distance {dist:.3g} m (limit {self.config.max_distance})"
-            )
+        limits = self._limits(self.state().x, rate)
+        if any(value > limit for _, value, _, limit, _ in limits):
+            raise PlantError(f"plant diverged at t = {self.time:.4f} s: " + ", ".join(
+                f"{what} {value:.3g} {unit} (limit {limit})" for what, value, _, limit, unit in limits))
