@@ -482,6 +482,9 @@ def print_table(s, horizons):
               f" thread CPU median {q['solve_thread_cpu_us_median']:.0f} us, time_tot median"
               f" {q['solve_time_us_median']:.0f} us, {q['qp_iterations_mean']:.1f} QP iterations;"
               f" exact feedback: {ex['solve_thread_cpu_us_median']:.0f} / {ex['solve_time_us_median']:.0f} us)")
+        # Like for like without the quantizer: the event trigger alone against every tick.
+        print(f"  etqmpc_exact / acados_rti{variant}_every_step = "
+              f"{c['etqmpc_exact'] / c[f'acados_rti{variant}_every_step']:.2f} (both on exact feedback)")
     if "etqmpc_rti" in c:
         e, paired = d["ours_rti"]["etqmpc"], s.get("closed_loop_rti_cpu_ratio_per_round", {}).get("etqmpc", [])
         print(f"  with nmpc.rti (one SQP iteration per solve): etqmpc_rti / default etqmpc per round "
