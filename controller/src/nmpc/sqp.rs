@@ -9,10 +9,13 @@ use super::qp::{ClarabelQp, Linearization, QpData, QpOutcome, QpSolution, QpStat
 use super::riccati::RiccatiQp;
 use super::settings::{NmpcSettings, QpSolverKind};
 use crate::error::ConfigError;
-use crate::frames::state_difference;
 use crate::model::{InputJacobian, State, StateJacobian, Uuv};
 use crate::thrusters::{Thrust, Wrench};
 use serde::{Deserialize, Serialize};
+
+mod linearize;
+mod step;
+pub use step::rollout;
 
 /// Why a solve did not produce a plan (the caller falls back, SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -509,158 +512,12 @@ impl Nmpc {
         self.has_plan = true;
         Ok(info)
     }
-
-    fn linearize(&mut self) {
-        let n = self.settings.horizon;
-        let zero = Wrench::zeros();
-        for k in 0..n {
-            let (f, a, b) =
-                self.model
-                    .rk4_with_jacobians(&self.xs[k], &self.us[k], &zero, self.settings.dt);
-            self.a[k] = a;
-            self.b[k] = b;
-            self.defects[k] = f - self.xs[k + 1];
-        }
-        self.update_errors();
-    }
-
-    /// The wrapped tracking errors `X_d,k - X_k` at the guess.
-    fn update_errors(&mut self) {
-        for (e, (r, x)) in self.errors.iter_mut().zip(self.refs.iter().zip(&self.xs)) {
-            *e = state_difference(r, x);
-        }
-    }
-
-    /// Whether the next iteration may keep the Jacobians (see
-    /// [`NmpcSettings::adjoint_iterations_min_horizon`]): the guess is a rollout (the line
-    /// search's, so its defects are zero), and the Riccati solver's last QP
-    /// ended on a set holding thrust bounds alone, whose factorisation it
-    /// keeps. A held state row would see the kept Jacobians in its own
-    /// gradient, which the correction below does not reach.
-    fn adjoint_iteration_applies(&self) -> bool {
-        let held_thrusts_only = match &self.qp {
-            QpBackend::Riccati { riccati, .. } => riccati.solved_on_thrust_bounds(),
-            QpBackend::Clarabel(_) => false,
-        };
-        self.settings.adjoint_iterations() && self.settings.line_search && held_thrusts_only
-    }
-
-    /// The part of [`Nmpc::linearize`] that an adjoint iteration needs: the
-    /// tracking errors, and the defects, zero on a rollout.
-    fn refresh_errors(&mut self) {
-        self.update_errors();
-        self.defects.iter_mut().for_each(|d| *d = State::zeros());
-    }
-
-    /// The adjoint iteration's gradient. With the kept `a`, `b` the QP's reduced
-    /// gradient at a zero step is `r_k + B_k' mu_{k+1}`, its costates swept
-    /// back through the kept Jacobians (`mu_N = q_N`, `mu_k = q_k + A_k' mu_{k+1}`;
-    /// zero defects and `dx_0` make every state step zero there). The NLP's is
-    /// the same with the Jacobians at the guess, swept by [`Uuv::rk4_vjp`]. The
-    /// difference is added to `r_lin`, so a zero step solves the QP exactly
-    /// where the guess solves the NLP.
-    fn correct_gradient(&mut self) {
-        let n = self.settings.horizon;
-        let (dt, zero) = (self.settings.dt, Wrench::zeros());
-        let mut exact = self.data.q_lin[n];
-        let mut kept = exact;
-        for k in (0..n).rev() {
-            let (ax, bu) = self
-                .model
-                .rk4_vjp(&self.xs[k], &self.us[k], &zero, dt, &exact);
-            self.data.r_lin[k] += bu - self.b[k].tr_mul(&kept);
-            exact = self.data.q_lin[k] + ax;
-            kept = self.data.q_lin[k] + self.a[k].tr_mul(&kept);
-        }
-    }
-
-    fn apply_step(&mut self, alpha: f64) {
-        for (x, d) in self.xs.iter_mut().zip(&self.step.dx) {
-            *x += d * alpha;
-        }
-        for (u, d) in self.us.iter_mut().zip(&self.step.du) {
-            *u += d * alpha;
-        }
-    }
-
-    /// Backtracking on the thrust step with the states rolled out on the model,
-    /// so every trial is dynamically feasible and is judged by the true objective.
-    /// On the rolled-out guess the multiple-shooting QP equals the condensed
-    /// single-shooting one, so the full step is the Gauss-Newton step and is
-    /// accepted wherever the model is accurate; an l1 merit on the defects would
-    /// reject it near the solution (the Maratos effect) and crawl. Falls back to
-    /// the smallest step if no trial decreases the cost (the QP's own accuracy).
-    /// Returns the cost of the step taken.
-    fn line_search(&mut self, x0: &State, u_prev: &Thrust, cost_before: f64) -> f64 {
-        let u_max = self.model.thrusters().u_max();
-        let (mut alpha, mut trial) = (1.0, f64::NAN);
-        for attempt in 0..8 {
-            for k in 0..self.us.len() {
-                self.trial_us[k] =
-                    (self.us[k] + self.step.du[k] * alpha).map(|v| v.clamp(-u_max, u_max));
-            }
-            rollout(
-                &self.model,
-                self.settings.dt,
-                x0,
-                &self.trial_us,
-                &mut self.trial_xs,
-            );
-            trial = self.cost(&self.trial_xs, &self.trial_us, u_prev);
-            if trial <= cost_before || attempt == 7 {
-                break;
-            }
-            alpha *= 0.5;
-        }
-        self.us.copy_from_slice(&self.trial_us);
-        self.xs.copy_from_slice(&self.trial_xs);
-        trial
-    }
-
-    /// The objective of the softened NLP for a state/thrust sequence against the
-    /// current references: tracking and thrust cost plus the exact penalties of the
-    /// terminal-set and velocity-box violations (what the QP's slacks price).
-    pub fn cost(&self, xs: &[State], us: &[Thrust], u_prev: &Thrust) -> f64 {
-        let st = &self.settings;
-        let n = st.horizon;
-        let mut j = 0.0;
-        for k in 0..n {
-            let e = state_difference(&self.refs[k], &xs[k]);
-            let du = us[k] - if k == 0 { u_prev } else { &us[k - 1] };
-            for i in 0..8 {
-                j += st.dt * st.q[i] * e[i] * e[i];
-            }
-            for i in 0..6 {
-                j += st.dt * (st.r[i] * us[k][i] * us[k][i] + st.s[i] * du[i] * du[i]);
-            }
-        }
-        // One slack per velocity row and stage (the QP's softening).
-        for (k, x) in xs.iter().enumerate().skip(1) {
-            for c in 0..4 {
-                let ub = st.velocity_bounds[c] - st.tightening(k, 4 + c);
-                let s = (x[4 + c].abs() - ub).max(0.0);
-                j += st.box_slack_linear * s + st.box_slack_quadratic * s * s;
-            }
-        }
-        let e = state_difference(&self.refs[n], &xs[n]);
-        let v = st.terminal_value(&e);
-        let s_term = (v.sqrt() - st.terminal_eps2.sqrt()).max(0.0);
-        j + v + st.terminal_slack_linear * s_term + st.terminal_slack_quadratic * s_term * s_term
-    }
-}
-
-/// `xs[0] = x0`, `xs[k+1] = F(xs[k], us[k])` on the nominal model (`xs` holds
-/// `us.len() + 1` states): the trajectory every plan and guess is priced on.
-pub fn rollout(model: &Uuv, dt: f64, x0: &State, us: &[Thrust], xs: &mut [State]) {
-    xs[0] = *x0;
-    for k in 0..us.len() {
-        xs[k + 1] = model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frames::state_difference;
     use crate::nmpc::MIN_HORIZON_ALWAYS;
 
     /// A reference moving at constant body speed `speed` on heading `psi`
