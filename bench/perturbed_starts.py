@@ -9,9 +9,12 @@ fields) and once with the `--set` fields too; it prints, per controller, the rat
 velocity MSE (median, range, how often it is below 1), the solve counts, the largest
 final position error and the per-solve median time ratio.
 
+With `--bin-base OTHER` the default runs use another build of the CLI: a change to the
+code (this build, `--bin`) against, say, main's, with or without `--set`.
+
 Usage: python bench/perturbed_starts.py --set controller.nmpc.rti=true [--set ...]
        [--base controller.nmpc.horizon=20 ...] [--case 1] [--starts 16] [--seed 7] [--controller etqmpc] [--exact]
-       [--bin target/release/etqmpc] [--json FILE]
+       [--bin target/release/etqmpc] [--bin-base OTHER] [--json FILE]
 Values are TOML (`true`, `10`, `1e-3`, `"clarabel"`); a field path's last part is the key
 in the table its earlier parts name.
 """
@@ -123,7 +126,7 @@ def spread(values):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--set", dest="sets", type=setting, action="append", required=True,
+    ap.add_argument("--set", dest="sets", type=setting, action="append", default=[],
                     help="FIELD.PATH=VALUE (TOML value) changed against the case as it is")
     ap.add_argument("--base", dest="base", type=setting, action="append", default=[],
                     help="FIELD.PATH=VALUE (TOML value) set in both runs")
@@ -133,12 +136,17 @@ def main(argv=None):
     ap.add_argument("--controller", default="etqmpc", choices=("etqmpc", "mpc", "bsc"))
     ap.add_argument("--exact", action="store_true", help="exact (unquantized) feedback")
     ap.add_argument("--bin", default=DEFAULT_BIN)
+    ap.add_argument("--bin-base", default=None, help="the build the default runs use (default: --bin)")
     ap.add_argument("--json", default=None, help="also write the figures here")
     args = ap.parse_args(argv)
     if not 1 <= args.starts <= 1000:
         ap.error(f"--starts must be in [1, 1000], got {args.starts}")
-    if not os.access(args.bin, os.X_OK):
-        ap.error(f"--bin `{args.bin}` is not an executable (build it: make build)")
+    for flag, path in (("--bin", args.bin), ("--bin-base", args.bin_base)):
+        if path is not None and not os.access(path, os.X_OK):
+            ap.error(f"{flag} `{path}` is not an executable (build it: make build)")
+    if not args.sets and args.bin_base is None:
+        ap.error("nothing to compare: give --set FIELD.PATH=VALUE, --bin-base OTHER, or both")
+    bin_base = args.bin_base or args.bin
     for table, key, _ in args.base + args.sets:
         if not table and key in ("case", "uuv0"):
             ap.error(f"--set {key}: the script sets `{key}` itself (--case; starts drawn around uuv0)")
@@ -147,13 +155,16 @@ def main(argv=None):
     pairs = []
     with tempfile.TemporaryDirectory() as work:
         for x0 in starts(base0, args.starts, args.seed):
-            pairs.append(tuple(run(args.bin, scenario_toml(args.case, x0, sets), args.controller,
-                                   args.exact, work) for sets in (args.base, args.base + args.sets)))
+            pairs.append(tuple(run(binary, scenario_toml(args.case, x0, sets), args.controller, args.exact, work)
+                               for binary, sets in ((bin_base, args.base), (args.bin, args.base + args.sets))))
     rows = compare(pairs)
     def joined(sets):
         return ", ".join(".".join((*t, k)) + "=" + v for t, k, v in sets)
 
     change, base = joined(args.sets), joined(args.base) or "the case as it is"
+    if args.bin_base is not None:
+        change = ", ".join(filter(None, (f"build {args.bin}", change)))
+        base += f", build {args.bin_base}"
     print(f"Case {args.case}{' (exact feedback)' if args.exact else ''}, {args.starts} starts "
           f"(seed {args.seed}): {change} against {base}")
     for name, r in rows.items():

@@ -62,7 +62,18 @@ def test_a_setting_that_changes_the_run_shows_in_the_ratios(tmp_path):
     assert out.exists() and '"controller.nmpc.rti=true"' in out.read_text()
 
 
+def test_a_build_against_itself_is_a_ratio_of_one(capsys):
+    # `--bin-base` the same build, no `--set`: each start's two runs are one run.
+    rows = ps.main(SHORT + ["--bin-base", str(BIN), "--starts", "2"])
+    r = rows["etqmpc"]
+    assert r["mse_position_ratio"] == {"median": 1.0, "min": 1.0, "max": 1.0}
+    assert r["solves"]["default"] == r["solves"]["changed"]
+    assert f"build {BIN} against duration=2.0, build {BIN}" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("argv, named", [
+    ([], "nothing to compare"),
+    (["--bin-base", "/nonexistent/etqmpc"], "--bin-base `/nonexistent/etqmpc` is not an executable"),
     (["--set", "controller.nmpc.rti"], "--set wants FIELD.PATH=VALUE"),
     (["--set", "uuv0=[1,2]"], "--set uuv0"),
     (["--set", "controller.nmpc.rti=true", "--starts", "0"], "--starts must be in [1, 1000]"),
