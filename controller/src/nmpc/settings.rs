@@ -132,7 +132,9 @@ pub struct NmpcSettings {
     /// vehicle: shift >= N, where the shifted plan holds its last thrust over
     /// the whole horizon) starts from the local law's rollout along the
     /// references where that has the lower NLP cost: the dual-mode warm start
-    /// (default 10; 1..=201: 1 at every horizon, 201 at none). It saves SQP
+    /// (default 10; 1..=201: 1 at every horizon, 201 at none); or, where the
+    /// rollout of the law's thrust on the references themselves costs less
+    /// than both, on the references (`Nmpc::solve_from_law`). It saves SQP
     /// iterations (Case I at N = 100, exact feedback: second longest of its
     /// 26 solves 0.9-1.6 ms against 6.0-6.8 in four paired rounds of
     /// `etqmpc-bench closed-loop --horizon 100`; the longest, at t = 6.54 s

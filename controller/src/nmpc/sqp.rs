@@ -66,6 +66,9 @@ pub struct SolveInfo {
     pub qp_polished: u32,
     /// Whether the SQP started from the law's rollout ([`Nmpc::solve_from_law`]).
     pub law_guess: bool,
+    /// Whether it started on the references, with the law's thrust there
+    /// ([`Nmpc::solve_from_law`]'s third guess).
+    pub reference_guess: bool,
     /// Of `iterations`, those that kept the Jacobians
     /// ([`NmpcSettings::adjoint_iterations_min_horizon`]).
     pub adjoint_iterations: usize,
@@ -343,9 +346,22 @@ impl Nmpc {
     /// As [`Nmpc::solve`], but where the plan has run out (`shift >= N`: the
     /// shifted plan holds its last thrust over the whole horizon) and
     /// [`NmpcSettings::law_warm_start`] allows it, started from whichever of
-    /// two guesses has the lower NLP cost: the shifted plan, or the rollout
+    /// three guesses has the lowest NLP cost: the shifted plan, the rollout
     /// from `x0` along the references of a feedback law `law(x, x_ref)`
-    /// ([`SolveInfo::law_guess`] says which). Otherwise it is [`Nmpc::solve`].
+    /// ([`SolveInfo::law_guess`]), or the thrust the law asks for on the
+    /// references themselves, `law(x_ref, x_ref)` (its feedforward), priced by
+    /// its rollout ([`SolveInfo::reference_guess`]). Otherwise it is [`Nmpc::solve`].
+    ///
+    /// The third guess starts the SQP on the references, not on that rollout:
+    /// multiple shooting, states `X_d,k` (k >= 1) with their defects, so the
+    /// first QP is linearised along the trajectory the plan should follow. Where
+    /// the vehicle leaves the terminal set with a velocity error the law answers
+    /// by saturating (Case I at N = 100 on exact feedback, t = 6.54 s: the law's
+    /// rollout costs 2.2e8, the held thrust 1.5e8, the feedforward's rollout
+    /// 1.1e8, the solution 80), the second QP is then solved by the active-set
+    /// Newton instead of 8 interior-point iterations (11 QP iterations over
+    /// the solve instead of 21, both 7 SQP iterations); starting on the
+    /// feedforward's rollout instead took 8 and 27.
     /// With the local law: the dual-mode warm start. Measured on Case I at N = 100, exact feedback: the
     /// solves after the local law held the vehicle for a whole horizon took
     /// 6-7 SQP iterations and up to 9 ms from the held thrust, 4 from the law.
@@ -382,9 +398,24 @@ impl Nmpc {
             std::mem::swap(&mut self.xs, &mut self.trial_xs);
             std::mem::swap(&mut self.us, &mut self.trial_us);
         }
-        let guess_cost = if from_law { law_cost } else { held_cost };
+        let mut guess_cost = if from_law { law_cost } else { held_cost };
+        let (us, xs) = (&mut self.trial_us, &mut self.trial_xs);
+        for (u, r) in us.iter_mut().zip(&self.refs) {
+            *u = law(r, r);
+        }
+        rollout(&self.model, self.settings.dt, x0, us, xs);
+        let reference_cost = self.cost(&self.trial_xs, &self.trial_us, u_prev);
+        let on_references = reference_cost < guess_cost;
+        if on_references {
+            self.us.copy_from_slice(&self.trial_us);
+            self.xs[0] = *x0;
+            self.xs[1..].copy_from_slice(&self.refs[1..]);
+            // The line search's first trials are priced against the rollout.
+            guess_cost = reference_cost;
+        }
         let mut info = self.iterate(x0, u_prev, Some(guess_cost))?;
-        info.law_guess = from_law;
+        info.law_guess = from_law && !on_references;
+        info.reference_guess = on_references;
         Ok(info)
     }
 
@@ -564,20 +595,28 @@ mod tests {
     /// the references stage by stage; a law that returns zero thrust is the
     /// dearer guess, and the solve is bit for bit the plain one from the
     /// shifted plan.
-    #[test]
-    fn solve_from_law_takes_the_cheaper_guess() {
+    /// The law warm start's tests: on at every horizon, the straight line's
+    /// references sampled, and a start 5 cm off them, at rest in surge.
+    fn law_warm_start_case() -> (Nmpc, State) {
         let st = NmpcSettings {
             law_warm_start_min_horizon: MIN_HORIZON_ALWAYS,
             ..Default::default()
         };
+        let mut nmpc = Nmpc::new(st, Uuv::default()).unwrap();
+        nmpc.sample_references(0.0, |s| straight_line(s, 0.5, 0.7));
+        let mut x0 = straight_line(0.0, 0.5, 0.7);
+        x0[0] += 0.05;
+        x0[4] = 0.0;
+        (nmpc, x0)
+    }
+
+    #[test]
+    fn solve_from_law_takes_the_cheaper_guess() {
+        let st = law_warm_start_case().0.settings().clone();
         let n = st.horizon;
         let model = Uuv::default();
         let solved = || {
-            let mut nmpc = Nmpc::new(st.clone(), model.clone()).unwrap();
-            nmpc.sample_references(0.0, |s| straight_line(s, 0.5, 0.7));
-            let mut x0 = straight_line(0.0, 0.5, 0.7);
-            x0[0] += 0.05;
-            x0[4] = 0.0;
+            let (mut nmpc, x0) = law_warm_start_case();
             let info = nmpc.solve(&x0, &Thrust::zeros(), 0).unwrap();
             (nmpc, x0, info)
         };
@@ -585,16 +624,19 @@ mod tests {
         assert!(cold.converged && cold.iterations >= 2, "{cold:?}");
         let optimum = nmpc.planned_thrust().to_vec();
         let refs = nmpc.refs.clone();
+        // The law's rollout calls it stage by stage, then the third guess on
+        // the references: both get the optimum's thrust, so the rollout is the
+        // optimum and the references' guess (as dear, not dearer) is not taken.
         let calls = std::cell::RefCell::new(Vec::new());
         let warm = nmpc
             .solve_from_law(&x0, &Thrust::zeros(), n, |x, x_ref| {
                 let mut calls = calls.borrow_mut();
                 calls.push((*x, *x_ref));
-                optimum[calls.len() - 1]
+                optimum[(calls.len() - 1) % n]
             })
             .unwrap();
         assert!(
-            warm.law_guess && warm.converged && warm.iterations == 1,
+            warm.law_guess && !warm.reference_guess && warm.converged && warm.iterations == 1,
             "{warm:?}"
         );
         // The same optimum: the cost to the SQP's own tolerance (kkt 1e-6 is the
@@ -607,11 +649,14 @@ mod tests {
             "{warm:?} {cold:?}"
         );
         let calls = calls.into_inner();
-        assert_eq!(calls.len(), n);
+        assert_eq!(calls.len(), 2 * n);
         let mut x = x0;
-        for (k, (xk, rk)) in calls.iter().enumerate() {
+        for (k, (xk, rk)) in calls[..n].iter().enumerate() {
             assert_eq!((xk, rk), (&x, &refs[k]), "stage {k}");
             x = model.rk4(&x, &optimum[k], &Wrench::zeros(), st.dt);
+        }
+        for (k, (xk, rk)) in calls[n..].iter().enumerate() {
+            assert_eq!((xk, rk), (&refs[k], &refs[k]), "reference stage {k}");
         }
         // Zero thrust is the dearer guess than the held last thrust here.
         let (mut a, _, _) = solved();
@@ -620,9 +665,38 @@ mod tests {
             .solve_from_law(&x0, &Thrust::zeros(), n, |_, _| Thrust::zeros())
             .unwrap();
         let ib = b.solve(&x0, &Thrust::zeros(), n).unwrap();
-        assert!(!ia.law_guess);
+        assert!(!ia.law_guess && !ia.reference_guess);
         assert_eq!((ia.cost, ia.iterations), (ib.cost, ib.iterations));
         assert_eq!(a.planned_thrust(), b.planned_thrust());
+    }
+
+    /// A law that saturates away from the references but asks for the
+    /// optimum's thrust on them: the SQP starts on the references (states
+    /// there, defects and all) and reaches the optimum of the cold solve.
+    #[test]
+    fn solve_from_law_starts_on_the_references_where_those_are_cheapest() {
+        let (mut nmpc, x0) = law_warm_start_case();
+        let n = nmpc.horizon();
+        let cold = nmpc.solve(&x0, &Thrust::zeros(), 0).unwrap();
+        let optimum = nmpc.planned_thrust().to_vec();
+        let refs = nmpc.refs.clone();
+        let law = |x: &State, x_ref: &State| match refs[..n].iter().position(|r| r == x_ref) {
+            Some(k) if x == x_ref => optimum[k],
+            _ => Thrust::from_element(500.0),
+        };
+        let warm = nmpc.solve_from_law(&x0, &Thrust::zeros(), n, law).unwrap();
+        assert!(
+            warm.reference_guess && !warm.law_guess && warm.converged,
+            "{warm:?}"
+        );
+        // The same optimum to the SQP's tolerance (the test above says why the
+        // cost and not the thrusts). Started on the references, the first
+        // step has defects to close, so it takes more than one iteration.
+        assert!(
+            (warm.cost - cold.cost).abs() <= 1e-6 * cold.cost,
+            "{warm:?} {cold:?}"
+        );
+        assert!(warm.iterations >= 2, "{warm:?}");
     }
 
     #[test]
