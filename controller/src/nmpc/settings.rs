@@ -134,11 +134,13 @@ pub struct NmpcSettings {
     /// references where that has the lower NLP cost: the dual-mode warm start
     /// (default 10; 1..=201: 1 at every horizon, 201 at none); or, where the
     /// rollout of the law's thrust on the references themselves costs less
-    /// than both, on the references (`Nmpc::solve_from_law`). It saves SQP
+    /// than both, on the references with the law's rollout thrust
+    /// (`Nmpc::solve_from_law`). It saves SQP
     /// iterations (Case I at N = 100, exact feedback: second longest of its
     /// 26 solves 0.9-1.6 ms against 6.0-6.8 in four paired rounds of
     /// `etqmpc-bench closed-loop --horizon 100`; the longest, at t = 6.54 s
-    /// where the held thrust costs less, still takes 4-7 ms), and tracks
+    /// where the held thrust costs less than the law's rollout, took 4-7 ms
+    /// and takes 1.4 ms on the references), and tracks
     /// as well as the held thrust from N = 8 up: over 16 perturbed Case I
     /// starts its position MSE over the held thrust's has median 0.97-1.05 at
     /// N = 8-100 with sigma 0.006 and 0.015. At N = 5 with sigma = 0.015, where

@@ -66,7 +66,7 @@ pub struct SolveInfo {
     pub qp_polished: u32,
     /// Whether the SQP started from the law's rollout ([`Nmpc::solve_from_law`]).
     pub law_guess: bool,
-    /// Whether it started on the references, with the law's thrust there
+    /// Whether it started on the references, with the law's rollout thrust
     /// ([`Nmpc::solve_from_law`]'s third guess).
     pub reference_guess: bool,
     /// Of `iterations`, those that kept the Jacobians
@@ -348,20 +348,24 @@ impl Nmpc {
     /// [`NmpcSettings::law_warm_start`] allows it, started from whichever of
     /// three guesses has the lowest NLP cost: the shifted plan, the rollout
     /// from `x0` along the references of a feedback law `law(x, x_ref)`
-    /// ([`SolveInfo::law_guess`]), or the thrust the law asks for on the
-    /// references themselves, `law(x_ref, x_ref)` (its feedforward), priced by
-    /// its rollout ([`SolveInfo::reference_guess`]). Otherwise it is [`Nmpc::solve`].
+    /// ([`SolveInfo::law_guess`]), or the references themselves
+    /// ([`SolveInfo::reference_guess`]), priced by the rollout of the thrust
+    /// the law asks for on them, `law(x_ref, x_ref)` (its feedforward).
+    /// Otherwise it is [`Nmpc::solve`].
     ///
-    /// The third guess starts the SQP on the references, not on that rollout:
-    /// multiple shooting, states `X_d,k` (k >= 1) with their defects, so the
-    /// first QP is linearised along the trajectory the plan should follow. Where
-    /// the vehicle leaves the terminal set with a velocity error the law answers
-    /// by saturating (Case I at N = 100 on exact feedback, t = 6.54 s: the law's
-    /// rollout costs 2.2e8, the held thrust 1.5e8, the feedforward's rollout
-    /// 1.1e8, the solution 80), the second QP is then solved by the active-set
-    /// Newton instead of 8 interior-point iterations (11 QP iterations over
-    /// the solve instead of 21, both 7 SQP iterations); starting on the
-    /// feedforward's rollout instead took 8 and 27.
+    /// The third guess starts the SQP on the references: multiple shooting,
+    /// states `X_d,k` (k >= 1) with their defects, so the first QP is
+    /// linearised along the trajectory the plan should follow, and with the
+    /// thrust of the law's rollout, so the bounds the law saturates are the
+    /// ones the first QP's active-set Newton holds. The solve it is for: Case I
+    /// at N = 100 on exact feedback, t = 6.54 s, where the vehicle leaves the
+    /// terminal set with a velocity error the law answers by saturating (the
+    /// law's rollout costs 2.2e8, the held thrust 1.5e8, the feedforward's
+    /// rollout 1.1e8, the solution 80). From the held thrust it took 7 SQP and
+    /// 21 QP iterations (the first two QPs 8 interior-point iterations each);
+    /// on the references with the feedforward 7 and 11; with the law's thrust
+    /// 5 and 5, every QP the Newton's. On the feedforward's rollout (single
+    /// shooting) it took 8 and 27.
     /// With the local law: the dual-mode warm start. Measured on Case I at N = 100, exact feedback: the
     /// solves after the local law held the vehicle for a whole horizon took
     /// 6-7 SQP iterations and up to 9 ms from the held thrust, 4 from the law.
@@ -384,37 +388,41 @@ impl Nmpc {
         }
         self.check_inputs(x0)?;
         self.shifted_guess(x0, shift);
+        let held_cost = self.cost(&self.xs, &self.us, u_prev);
+        // The law's thrust on the references (its feedforward), priced by its rollout.
         let (dt, xs, us) = (self.settings.dt, &mut self.trial_xs, &mut self.trial_us);
+        for (u, r) in us.iter_mut().zip(&self.refs) {
+            *u = law(r, r);
+        }
+        rollout(&self.model, dt, x0, us, xs);
+        let reference_cost = self.cost(&self.trial_xs, &self.trial_us, u_prev);
+        // The law's rollout along the references.
+        let (xs, us) = (&mut self.trial_xs, &mut self.trial_us);
         xs[0] = *x0;
         for k in 0..us.len() {
             us[k] = law(&xs[k], &self.refs[k]);
             xs[k + 1] = self.model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);
         }
-        // (A non-finite law guess compares false and is not taken.)
+        // (A non-finite guess compares false and is not taken.)
         let law_cost = self.cost(&self.trial_xs, &self.trial_us, u_prev);
-        let held_cost = self.cost(&self.xs, &self.us, u_prev);
-        let from_law = law_cost < held_cost;
-        if from_law {
+        let on_references = reference_cost < law_cost.min(held_cost);
+        let from_law = !on_references && law_cost < held_cost;
+        if on_references || from_law {
             std::mem::swap(&mut self.xs, &mut self.trial_xs);
             std::mem::swap(&mut self.us, &mut self.trial_us);
         }
-        let mut guess_cost = if from_law { law_cost } else { held_cost };
-        let (us, xs) = (&mut self.trial_us, &mut self.trial_xs);
-        for (u, r) in us.iter_mut().zip(&self.refs) {
-            *u = law(r, r);
-        }
-        rollout(&self.model, self.settings.dt, x0, us, xs);
-        let reference_cost = self.cost(&self.trial_xs, &self.trial_us, u_prev);
-        let on_references = reference_cost < guess_cost;
         if on_references {
-            self.us.copy_from_slice(&self.trial_us);
-            self.xs[0] = *x0;
             self.xs[1..].copy_from_slice(&self.refs[1..]);
-            // The line search's first trials are priced against the rollout.
-            guess_cost = reference_cost;
         }
+        // The line search prices its trials against the rollout of the thrust
+        // it starts from.
+        let guess_cost = if on_references || from_law {
+            law_cost
+        } else {
+            held_cost
+        };
         let mut info = self.iterate(x0, u_prev, Some(guess_cost))?;
-        info.law_guess = from_law && !on_references;
+        info.law_guess = from_law;
         info.reference_guess = on_references;
         Ok(info)
     }
@@ -624,9 +632,10 @@ mod tests {
         assert!(cold.converged && cold.iterations >= 2, "{cold:?}");
         let optimum = nmpc.planned_thrust().to_vec();
         let refs = nmpc.refs.clone();
-        // The law's rollout calls it stage by stage, then the third guess on
-        // the references: both get the optimum's thrust, so the rollout is the
-        // optimum and the references' guess (as dear, not dearer) is not taken.
+        // The law is called on the references (the third guess's price), then
+        // stage by stage along its rollout: both get the optimum's thrust, so
+        // the rollout is the optimum and the references' price is as dear, not
+        // dearer: the law's rollout is taken.
         let calls = std::cell::RefCell::new(Vec::new());
         let warm = nmpc
             .solve_from_law(&x0, &Thrust::zeros(), n, |x, x_ref| {
@@ -652,11 +661,11 @@ mod tests {
         assert_eq!(calls.len(), 2 * n);
         let mut x = x0;
         for (k, (xk, rk)) in calls[..n].iter().enumerate() {
-            assert_eq!((xk, rk), (&x, &refs[k]), "stage {k}");
-            x = model.rk4(&x, &optimum[k], &Wrench::zeros(), st.dt);
+            assert_eq!((xk, rk), (&refs[k], &refs[k]), "reference stage {k}");
         }
         for (k, (xk, rk)) in calls[n..].iter().enumerate() {
-            assert_eq!((xk, rk), (&refs[k], &refs[k]), "reference stage {k}");
+            assert_eq!((xk, rk), (&x, &refs[k]), "stage {k}");
+            x = model.rk4(&x, &optimum[k], &Wrench::zeros(), st.dt);
         }
         // Zero thrust is the dearer guess than the held last thrust here.
         let (mut a, _, _) = solved();
@@ -671,8 +680,10 @@ mod tests {
     }
 
     /// A law that saturates away from the references but asks for the
-    /// optimum's thrust on them: the SQP starts on the references (states
-    /// there, defects and all) and reaches the optimum of the cold solve.
+    /// optimum's thrust on them: its rollout is dearer than the references'
+    /// price, so the SQP starts on the references (states there, defects and
+    /// all, with the law's saturated thrust) and reaches the optimum of the
+    /// cold solve.
     #[test]
     fn solve_from_law_starts_on_the_references_where_those_are_cheapest() {
         let (mut nmpc, x0) = law_warm_start_case();

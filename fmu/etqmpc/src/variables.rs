@@ -265,8 +265,8 @@ impl Controller {
                 "nmpc.lawWarmStartMinHorizon",
                 |m| &mut m.data.params.law_warm_start_min_horizon,
                 "an NMPC solve whose plan has run out starts from the cheapest of the local \
-                 law's rollout along the references, holding the last thrust, and the law's \
-                 thrust on the references (started on them)",
+                 law's rollout along the references, holding the last thrust, and the \
+                 references themselves (priced by the rollout of the law's thrust on them)",
                 "it saves SQP iterations at long horizons; at N = 5 with sparse triggering \
                  Case I tracks worse with it",
             ),
