@@ -403,9 +403,10 @@ impl Nmpc {
             us[k] = law(&xs[k], &self.refs[k]);
             xs[k + 1] = self.model.rk4(&xs[k], &us[k], &Wrench::zeros(), dt);
         }
-        // (A non-finite guess compares false and is not taken.)
+        // (A non-finite guess compares false and is not taken; the references
+        // start with the law's thrust, so they need its rollout priced.)
         let law_cost = self.cost(&self.trial_xs, &self.trial_us, u_prev);
-        let on_references = reference_cost < law_cost.min(held_cost);
+        let on_references = law_cost.is_finite() && reference_cost < law_cost.min(held_cost);
         let from_law = !on_references && law_cost < held_cost;
         if on_references || from_law {
             std::mem::swap(&mut self.xs, &mut self.trial_xs);
@@ -708,6 +709,21 @@ mod tests {
             "{warm:?} {cold:?}"
         );
         assert!(warm.iterations >= 2, "{warm:?}");
+        // A law that is not finite off the references: neither its rollout nor
+        // the references (which would start with its thrust) is taken.
+        let (mut a, _) = law_warm_start_case();
+        let (mut b, _) = law_warm_start_case();
+        a.solve(&x0, &Thrust::zeros(), 0).unwrap();
+        b.solve(&x0, &Thrust::zeros(), 0).unwrap();
+        let nan_law = |x: &State, x_ref: &State| match refs[..n].iter().position(|r| r == x_ref) {
+            Some(k) if x == x_ref => optimum[k],
+            _ => Thrust::from_element(f64::NAN),
+        };
+        let ia = a.solve_from_law(&x0, &Thrust::zeros(), n, nan_law).unwrap();
+        let ib = b.solve(&x0, &Thrust::zeros(), n).unwrap();
+        assert!(!ia.law_guess && !ia.reference_guess, "{ia:?}");
+        assert_eq!((ia.cost, ia.iterations), (ib.cost, ib.iterations));
+        assert_eq!(a.planned_thrust(), b.planned_thrust());
     }
 
     #[test]
