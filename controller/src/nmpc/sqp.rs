@@ -619,6 +619,35 @@ mod tests {
         (nmpc, x0)
     }
 
+    /// Two solves of [`law_warm_start_case`] (a plan made, then run out: shift
+    /// = N), one through `solve_from_law` with `law`, one plain: a law the
+    /// guess rule refuses leaves the solve bit for bit the plain one.
+    fn assert_refused_law_gives_the_plain_solve(law: impl Fn(&State, &State) -> Thrust) {
+        let (mut a, x0) = law_warm_start_case();
+        let (mut b, _) = law_warm_start_case();
+        let n = a.horizon();
+        a.solve(&x0, &Thrust::zeros(), 0).unwrap();
+        b.solve(&x0, &Thrust::zeros(), 0).unwrap();
+        let ia = a.solve_from_law(&x0, &Thrust::zeros(), n, law).unwrap();
+        let ib = b.solve(&x0, &Thrust::zeros(), n).unwrap();
+        assert!(!ia.law_guess && !ia.reference_guess, "{ia:?}");
+        assert_eq!((ia.cost, ia.iterations), (ib.cost, ib.iterations));
+        assert_eq!(a.planned_thrust(), b.planned_thrust());
+    }
+
+    /// A law that asks for `on[k]` on the references' stage k (where `x` is
+    /// the reference itself) and for `off` anywhere else.
+    fn law_on_references<'a>(
+        refs: &'a [State],
+        on: &'a [Thrust],
+        off: Thrust,
+    ) -> impl Fn(&State, &State) -> Thrust + 'a {
+        move |x, x_ref| match refs[..on.len()].iter().position(|r| r == x_ref) {
+            Some(k) if x == x_ref => on[k],
+            _ => off,
+        }
+    }
+
     #[test]
     fn solve_from_law_takes_the_cheaper_guess() {
         let st = law_warm_start_case().0.settings().clone();
@@ -669,15 +698,7 @@ mod tests {
             x = model.rk4(&x, &optimum[k], &Wrench::zeros(), st.dt);
         }
         // Zero thrust is the dearer guess than the held last thrust here.
-        let (mut a, _, _) = solved();
-        let (mut b, _, _) = solved();
-        let ia = a
-            .solve_from_law(&x0, &Thrust::zeros(), n, |_, _| Thrust::zeros())
-            .unwrap();
-        let ib = b.solve(&x0, &Thrust::zeros(), n).unwrap();
-        assert!(!ia.law_guess && !ia.reference_guess);
-        assert_eq!((ia.cost, ia.iterations), (ib.cost, ib.iterations));
-        assert_eq!(a.planned_thrust(), b.planned_thrust());
+        assert_refused_law_gives_the_plain_solve(|_, _| Thrust::zeros());
     }
 
     /// A law that saturates away from the references but asks for the
@@ -692,10 +713,7 @@ mod tests {
         let cold = nmpc.solve(&x0, &Thrust::zeros(), 0).unwrap();
         let optimum = nmpc.planned_thrust().to_vec();
         let refs = nmpc.refs.clone();
-        let law = |x: &State, x_ref: &State| match refs[..n].iter().position(|r| r == x_ref) {
-            Some(k) if x == x_ref => optimum[k],
-            _ => Thrust::from_element(500.0),
-        };
+        let law = law_on_references(&refs, &optimum, Thrust::from_element(500.0));
         let warm = nmpc.solve_from_law(&x0, &Thrust::zeros(), n, law).unwrap();
         assert!(
             warm.reference_guess && !warm.law_guess && warm.converged,
@@ -711,19 +729,11 @@ mod tests {
         assert!(warm.iterations >= 2, "{warm:?}");
         // A law that is not finite off the references: neither its rollout nor
         // the references (which would start with its thrust) is taken.
-        let (mut a, _) = law_warm_start_case();
-        let (mut b, _) = law_warm_start_case();
-        a.solve(&x0, &Thrust::zeros(), 0).unwrap();
-        b.solve(&x0, &Thrust::zeros(), 0).unwrap();
-        let nan_law = |x: &State, x_ref: &State| match refs[..n].iter().position(|r| r == x_ref) {
-            Some(k) if x == x_ref => optimum[k],
-            _ => Thrust::from_element(f64::NAN),
-        };
-        let ia = a.solve_from_law(&x0, &Thrust::zeros(), n, nan_law).unwrap();
-        let ib = b.solve(&x0, &Thrust::zeros(), n).unwrap();
-        assert!(!ia.law_guess && !ia.reference_guess, "{ia:?}");
-        assert_eq!((ia.cost, ia.iterations), (ib.cost, ib.iterations));
-        assert_eq!(a.planned_thrust(), b.planned_thrust());
+        assert_refused_law_gives_the_plain_solve(law_on_references(
+            &refs,
+            &optimum,
+            Thrust::from_element(f64::NAN),
+        ));
     }
 
     #[test]
