@@ -1,5 +1,6 @@
-//! The 34 FMI 2.0 Co-Simulation functions, generic over the model. The
-//! [`crate::export_fmi2`] macro wraps each in a `#[no_mangle] extern "C"` symbol.
+//! The 34 FMI 2.0 Co-Simulation functions, generic over the model (the six
+//! FMU-state ones in [`fmu_state`]). The [`crate::export_fmi2`] macro wraps
+//! each in a `#[no_mangle] extern "C"` symbol.
 //!
 //! # Safety
 //! Every function here has the contract of its FMI 2.0 C counterpart: `c` is null
@@ -8,7 +9,6 @@
 //! references and calls in the wrong state are detected and return `fmi2Error`.
 #![allow(clippy::missing_safety_doc)]
 
-use crate::blob::{self, Header};
 use crate::instance::{
     call_logger, free, get_values, guarded, instance, set_values, slice, slice_mut, Instance,
     Outcome,
@@ -20,6 +20,10 @@ use crate::vars::{validate, Access, VarType};
 use crate::xml;
 use std::ffi::{c_char, c_int, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+
+// The six FMU-state functions.
+mod fmu_state;
+pub use fmu_state::*;
 
 pub fn get_types_platform() -> *const c_char {
     TYPES_PLATFORM.as_ptr()
@@ -325,153 +329,6 @@ pub unsafe fn set_string<M: Model>(
             let vrs = slice(vr, nvr, "vr[]")?;
             slice(value, nvr, "value[]")?;
             no_strings(vrs)
-        })
-    }
-}
-
-// ---- FMU state -------------------------------------------------------------------
-
-const SAVED_MAGIC: u64 = 0x4554_514d_5043_5354; // "ETQMPCST"
-
-/// What an `fmi2FMUstate` points at: the serialized form itself, so that
-/// get/set and serialize/deserialize share one validated format.
-struct Saved {
-    magic: u64,
-    blob: Vec<u8>,
-}
-
-unsafe fn saved<'a>(p: fmi2FMUstate) -> Result<&'a mut Saved, String> {
-    let s = p as *mut Saved;
-    if s.is_null() {
-        return Err("FMUstate is NULL".into());
-    }
-    // SAFETY: the host passes back a pointer we created; the magic rejects others
-    // that happen to be readable.
-    let s = unsafe { &mut *s };
-    if s.magic != SAVED_MAGIC {
-        return Err("FMUstate was not created by this FMU".into());
-    }
-    Ok(s)
-}
-
-unsafe fn store(out: *mut fmi2FMUstate, blob: Vec<u8>) -> Result<(), String> {
-    if out.is_null() {
-        return Err("FMUstate* is NULL".into());
-    }
-    // SAFETY: non-null out pointer from the host.
-    let slot = unsafe { &mut *out };
-    if !slot.is_null() {
-        // The standard lets the host pass a previous state to be overwritten.
-        let s = unsafe { saved(*slot) }?;
-        s.blob = blob;
-    } else {
-        let b = Box::new(Saved {
-            magic: SAVED_MAGIC,
-            blob,
-        });
-        *slot = Box::into_raw(b) as fmi2FMUstate;
-    }
-    Ok(())
-}
-
-pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, out: *mut fmi2FMUstate) -> Status {
-    unsafe {
-        guarded::<M>(c, Func::GetFMUstate, |inst| {
-            let payload = inst.model.save_state()?;
-            let header = Header {
-                state: inst.state,
-                time: inst.time,
-            };
-            store(out, blob::encode(&inst.guid, header, &payload))?;
-            Ok(Status::Ok)
-        })
-    }
-}
-
-pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> Status {
-    unsafe {
-        guarded::<M>(c, Func::SetFMUstate, |inst| {
-            let s = saved(state)?;
-            let (header, payload) = blob::decode(&inst.guid, &s.blob)?;
-            inst.model.load_state(payload)?;
-            inst.time = header.time;
-            inst.state = header.state;
-            inst.stopped_by = None;
-            inst.dirty = true;
-            Ok(Status::Ok)
-        })
-    }
-}
-
-pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
-    unsafe {
-        guarded::<M>(c, Func::FreeFMUstate, |_| {
-            if state.is_null() {
-                return Err("FMUstate* is NULL".into());
-            }
-            if (*state).is_null() {
-                return Ok(Status::Ok);
-            }
-            let s = saved(*state)?;
-            s.magic = 0;
-            drop(Box::from_raw(s as *mut Saved));
-            *state = std::ptr::null_mut();
-            Ok(Status::Ok)
-        })
-    }
-}
-
-pub unsafe fn serialized_fmu_state_size<M: Model>(
-    c: fmi2Component,
-    state: fmi2FMUstate,
-    size: *mut usize,
-) -> Status {
-    unsafe {
-        guarded::<M>(c, Func::SerializedFMUstateSize, |_| {
-            let s = saved(state)?;
-            if size.is_null() {
-                return Err("size* is NULL".into());
-            }
-            *size = s.blob.len();
-            Ok(Status::Ok)
-        })
-    }
-}
-
-pub unsafe fn serialize_fmu_state<M: Model>(
-    c: fmi2Component,
-    state: fmi2FMUstate,
-    bytes: *mut fmi2Byte,
-    size: usize,
-) -> Status {
-    unsafe {
-        guarded::<M>(c, Func::SerializeFMUstate, |_| {
-            let s = saved(state)?;
-            if size != s.blob.len() {
-                return Err(format!(
-                    "size is {size}, fmi2SerializedFMUstateSize said {}",
-                    s.blob.len()
-                ));
-            }
-            let out = slice_mut(bytes as *mut u8, size, "serializedState[]")?;
-            out.copy_from_slice(&s.blob);
-            Ok(Status::Ok)
-        })
-    }
-}
-
-pub unsafe fn deserialize_fmu_state<M: Model>(
-    c: fmi2Component,
-    bytes: *const fmi2Byte,
-    size: usize,
-    out: *mut fmi2FMUstate,
-) -> Status {
-    unsafe {
-        guarded::<M>(c, Func::DeSerializeFMUstate, |inst| {
-            let b = slice(bytes as *const u8, size, "serializedState[]")?;
-            blob::decode(&inst.guid, b)?;
-            store(out, b.to_vec())?;
-            Ok(Status::Ok)
         })
     }
 }
