@@ -1,5 +1,5 @@
 //! The 34 FMI 2.0 Co-Simulation functions, generic over the model (the six
-//! FMU-state ones in [`fmu_state`]). The [`crate::export_fmi2`] macro wraps
+//! FMU-state ones in `entry/fmu_state.rs`). The [`crate::export_fmi2`] macro wraps
 //! each in a `#[no_mangle] extern "C"` symbol.
 //!
 //! # Safety
