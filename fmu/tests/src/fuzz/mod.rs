@@ -20,16 +20,18 @@
 //! successful DoStep all Real outputs are finite and the controller's thrust is
 //! within +-thrustMax. The watchdog in [`run`] bounds every sequence in time.
 
-use crate::{Fmu, Logged};
+use crate::Fmu;
 use fmi2::state::{FmiState, Func};
 use fmi2::types::*;
-use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::ffi::{c_char, c_int, CStr, CString};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 mod calls;
 mod steps;
+mod target;
+use target::{callbacks, Sink, Target};
 
 /// A small deterministic PRNG (SplitMix64): the same seed gives the same calls.
 pub struct Rng(u64);
@@ -60,58 +62,6 @@ impl Rng {
     }
 }
 
-/// Counts our logger's messages; flags a message not sent as `"%s"`.
-#[derive(Default)]
-struct Sink {
-    messages: AtomicU64,
-    bad_format: AtomicU64,
-}
-
-unsafe extern "C" fn count(
-    env: *mut c_void,
-    _name: *const c_char,
-    _status: Status,
-    _category: *const c_char,
-    format: *const c_char,
-    _arg: *const c_char,
-) {
-    // SAFETY: `env` is the `Sink` we registered; `format` a C string or NULL.
-    let sink = unsafe { &*(env as *const Sink) };
-    sink.messages.fetch_add(1, Ordering::Relaxed);
-    if format.is_null() || unsafe { CStr::from_ptr(format) }.to_bytes() != b"%s" {
-        sink.bad_format.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-fn callbacks(sink: &Sink) -> CallbackFunctions {
-    // The fixed-argument logger of `crate::callbacks`, with our counting sink.
-    let mut cb = crate::callbacks(std::ptr::null::<std::sync::Mutex<Vec<Logged>>>());
-    type Fixed = unsafe extern "C" fn(
-        *mut c_void,
-        *const c_char,
-        Status,
-        *const c_char,
-        *const c_char,
-        *const c_char,
-    );
-    // SAFETY: as in `crate::callbacks`: the FMU passes exactly one char* argument.
-    cb.logger = Some(unsafe {
-        std::mem::transmute::<
-            Fixed,
-            unsafe extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                Status,
-                fmi2String,
-                fmi2String,
-                ...
-            ),
-        >(count as Fixed)
-    });
-    cb.component_environment = sink as *const Sink as *mut c_void;
-    cb
-}
-
 /// What the fuzzer believes an instance is in: FMI state and time. Every state it
 /// restores is one it saved (the glue's checksum refuses every bit-flipped blob),
 /// so it always knows.
@@ -135,67 +85,6 @@ struct Blob {
     fmu: usize,
     bytes: Vec<u8>,
     shadow: Shadow,
-}
-
-/// One FMU under test and what the fuzzer needs to know of its variables.
-struct Target {
-    fmu: &'static Fmu,
-    /// Value references by type: Real, Integer, Boolean.
-    vrs: [Vec<u32>; 3],
-    real_outputs: Vec<u32>,
-    /// Real inputs, with plausible values (the start values: for the controller
-    /// the default HOV, which a plan can dock to).
-    inputs: Vec<(u32, f64)>,
-    thrust: Vec<u32>,
-    thrust_max: Option<u32>,
-    ts: Option<u32>,
-    n_vars: u32,
-}
-
-impl Target {
-    fn new(fmu: &'static Fmu) -> Self {
-        let mut vrs: [Vec<u32>; 3] = Default::default();
-        let mut real_outputs = Vec::new();
-        let mut inputs = Vec::new();
-        let mut n_vars = 0;
-        for tag in fmu.model_description.split("<ScalarVariable").skip(1) {
-            let Some(vr) = crate::attr(tag, "valueReference").and_then(|v| v.parse().ok()) else {
-                continue;
-            };
-            n_vars = n_vars.max(vr + 1);
-            let body = &tag[..tag.find("</ScalarVariable>").unwrap_or(tag.len())];
-            let ty = ["<Real", "<Integer", "<Boolean"]
-                .iter()
-                .position(|t| body.contains(t));
-            if let Some(ty) = ty {
-                vrs[ty].push(vr);
-                match (ty, crate::attr(tag, "causality")) {
-                    (0, Some("output")) => real_outputs.push(vr),
-                    (0, Some("input")) => {
-                        let start = crate::attr(body, "start").and_then(|v| v.parse().ok());
-                        inputs.push((vr, start.unwrap_or(0.0)));
-                    }
-                    _ => {}
-                }
-            }
-        }
-        let has = |n: &str| fmu.model_description.contains(&format!("name=\"{n}\""));
-        let thrust = if has("thrustMax") {
-            (1..=6).map(|i| fmu.vr(&format!("thrust[{i}]"))).collect()
-        } else {
-            Vec::new()
-        };
-        Self {
-            fmu,
-            vrs,
-            real_outputs,
-            inputs,
-            thrust,
-            thrust_max: has("thrustMax").then(|| fmu.vr("thrustMax")),
-            ts: has("Ts").then(|| fmu.vr("Ts")),
-            n_vars,
-        }
-    }
 }
 
 const REALS: [f64; 16] = [
