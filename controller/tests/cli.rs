@@ -378,6 +378,35 @@ fn help_after_a_command_prints_the_usage() {
     }
 }
 
+/// A command line that is not one is answered with the usage; a command that
+/// refuses its input with the message alone and a pointer to `etqmpc help`
+/// (the usage's fifteen lines under it hid the one that names the field).
+#[test]
+fn the_usage_follows_a_bad_command_line_not_a_bad_input() {
+    let usage = "etqmpc reliability [--case 1|2]";
+    for args in [&["dok"][..], &["dock", "stray"], &["dock", "--case"]] {
+        let o = Command::new(env!("CARGO_BIN_EXE_etqmpc"))
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(usage), "{args:?}: {stderr}");
+    }
+    let (ok, err, _) = dock_with("horizon0.toml", "[controller.nmpc]\nhorizon = 0\n");
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("`controller.nmpc.horizon`") && err.contains("`etqmpc help` lists"),
+        "{err}"
+    );
+    assert!(!err.contains(usage), "{err}");
+    let (ok, err, _) = etqmpc("case3", &["dock", "--case", "3"]);
+    assert!(
+        !ok && err.contains("--case must be 1 or 2") && !err.contains(usage),
+        "{err}"
+    );
+}
+
 /// An `--out` that cannot be written fails before the run, not after it (a
 /// Monte Carlo run was lost to a typo).
 #[test]

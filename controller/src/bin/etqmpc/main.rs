@@ -45,28 +45,43 @@ const USAGE: &str = "usage:
      sweep: --sigma 0.001,0.002,0.006,0.01,0.02; reliability: case 2, 100 seeds from 1,
      loss 0,0.1,0.3 x latency 0,0.2,0.5, burst 0.1:50, bandwidth 14000,5400)";
 
+/// Why a run stopped: a command line that is not one (the usage follows the
+/// message), or a command that refused its options or input or failed in its
+/// run (the message, which names the option or field, and a pointer to the usage:
+/// fifteen lines of it under "invalid `controller.nmpc.horizon`" hid the message).
+enum Stop {
+    Usage(String),
+    Failed(String),
+}
+
 fn main() -> ExitCode {
     // `etqmpc dock --help` asks for the usage, not for a value of `--help`.
     if std::env::args().skip(1).any(|a| a == "--help" || a == "-h") {
         say!("{USAGE}");
         return ExitCode::SUCCESS;
     }
-    let result = parse_args().and_then(|args| match args.command.as_str() {
-        "plan" => cmd_plan(&args),
-        "dock" => cmd_dock(&args),
-        "sweep" => cmd_sweep(&args),
-        "study" => cmd_study(&args),
-        "reliability" => cmd_reliability(&args),
-        "help" => {
-            say!("{USAGE}");
-            Ok(())
-        }
-        other => Err(format!("unknown command `{other}`")),
-    });
+    let result = parse_args()
+        .map_err(Stop::Usage)
+        .and_then(|args| match args.command.as_str() {
+            "plan" => cmd_plan(&args).map_err(Stop::Failed),
+            "dock" => cmd_dock(&args).map_err(Stop::Failed),
+            "sweep" => cmd_sweep(&args).map_err(Stop::Failed),
+            "study" => cmd_study(&args).map_err(Stop::Failed),
+            "reliability" => cmd_reliability(&args).map_err(Stop::Failed),
+            "help" => {
+                say!("{USAGE}");
+                Ok(())
+            }
+            other => Err(Stop::Usage(format!("unknown command `{other}`"))),
+        });
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err(Stop::Usage(e)) => {
             eprintln!("etqmpc: {e}\n{USAGE}");
+            ExitCode::from(2)
+        }
+        Err(Stop::Failed(e)) => {
+            eprintln!("etqmpc: {e}\n(`etqmpc help` lists the commands and their options)");
             ExitCode::from(2)
         }
     }
