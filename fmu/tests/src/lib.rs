@@ -283,19 +283,29 @@ pub struct Instance {
 // SAFETY: an FMI instance may be moved to another thread (calls are not concurrent).
 unsafe impl Send for Instance {}
 
+/// A logger as stable Rust can define it: the C `...` declared as one fixed
+/// `char*` (see `record`).
+pub type FixedLogger = unsafe extern "C" fn(
+    *mut c_void,
+    *const c_char,
+    Status,
+    *const c_char,
+    *const c_char,
+    *const c_char,
+);
+
+/// The callbacks an instance is made with: `record` into `sink`.
 pub fn callbacks(sink: *const Mutex<Vec<Logged>>) -> CallbackFunctions {
-    type Fixed = unsafe extern "C" fn(
-        *mut c_void,
-        *const c_char,
-        Status,
-        *const c_char,
-        *const c_char,
-        *const c_char,
-    );
+    callbacks_with(record, sink as *mut c_void)
+}
+
+/// The callbacks with `logger` as the FMU's logger and `env` as its
+/// component environment.
+pub fn callbacks_with(logger: FixedLogger, env: *mut c_void) -> CallbackFunctions {
     // SAFETY: see `record`; same ABI for the arguments the FMU passes.
     let logger: CallbackLogger = Some(unsafe {
         std::mem::transmute::<
-            Fixed,
+            FixedLogger,
             unsafe extern "C" fn(
                 fmi2ComponentEnvironment,
                 fmi2String,
@@ -304,14 +314,14 @@ pub fn callbacks(sink: *const Mutex<Vec<Logged>>) -> CallbackFunctions {
                 fmi2String,
                 ...
             ),
-        >(record as Fixed)
+        >(logger)
     });
     CallbackFunctions {
         logger,
         allocate_memory: None,
         free_memory: None,
         step_finished: None,
-        component_environment: sink as *mut c_void,
+        component_environment: env,
     }
 }
 

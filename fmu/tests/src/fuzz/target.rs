@@ -2,7 +2,7 @@
 //! and causality, read from its model description, and the logger callback
 //! that counts its messages.
 
-use crate::{Fmu, Logged};
+use crate::Fmu;
 use fmi2::types::*;
 use std::ffi::{c_char, c_void, CStr};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -31,32 +31,7 @@ unsafe extern "C" fn count(
 }
 
 pub(super) fn callbacks(sink: &Sink) -> CallbackFunctions {
-    // The fixed-argument logger of `crate::callbacks`, with our counting sink.
-    let mut cb = crate::callbacks(std::ptr::null::<std::sync::Mutex<Vec<Logged>>>());
-    type Fixed = unsafe extern "C" fn(
-        *mut c_void,
-        *const c_char,
-        Status,
-        *const c_char,
-        *const c_char,
-        *const c_char,
-    );
-    // SAFETY: as in `crate::callbacks`: the FMU passes exactly one char* argument.
-    cb.logger = Some(unsafe {
-        std::mem::transmute::<
-            Fixed,
-            unsafe extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                Status,
-                fmi2String,
-                fmi2String,
-                ...
-            ),
-        >(count as Fixed)
-    });
-    cb.component_environment = sink as *const Sink as *mut c_void;
-    cb
+    crate::callbacks_with(count, sink as *const Sink as *mut c_void)
 }
 
 /// One FMU under test and what the fuzzer needs to know of its variables.
