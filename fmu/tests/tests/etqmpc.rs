@@ -8,7 +8,7 @@ use controller::docking::{ControllerKind, DockingController};
 use controller::scenario::Scenario;
 use controller::State;
 use fmi2::types::*;
-use fmu_tests::cosim::{HOV, UUV};
+use fmu_tests::cosim::{HOV, THRUST, UUV};
 use fmu_tests::{Fmu, Instance};
 use std::f64::consts::PI;
 
@@ -26,7 +26,8 @@ fn archive_layout_and_model_description() {
     let names = || {
         UUV.iter()
             .chain(&HOV)
-            .chain(&REALS_OUT)
+            .chain(&THRUST)
+            .chain(&TAU_REF)
             .chain(&COUNTERS)
             .copied()
     };
@@ -55,7 +56,7 @@ fn full_call_sequence() {
     )
     .unwrap();
     let x_d0: [f64; 8] = plan.plan().reference(0.0).into();
-    let (_, r) = c.get(&REALS_OUT);
+    let (_, r) = c.get(&reals_out());
     assert_eq!(&r[..10], &[0.0; 10]);
     assert_eq!(&r[10..], &x_d0);
     let mut lp = Loop::new(1);
@@ -96,7 +97,7 @@ fn the_reference_reads_in_initialization_mode() {
     .reference(0.0)
     .into();
     let reference = |c: &Instance| {
-        let (st, r) = c.get(&REALS_OUT);
+        let (st, r) = c.get(&reals_out());
         assert_eq!(st, Status::Ok, "{:?}", c.take_log());
         assert_eq!(&r[..10], &[0.0; 10], "no command before the first step");
         r[10..].to_vec()

@@ -8,26 +8,16 @@ use fmi2::types::Status;
 use fmu_tests::cosim::{HOV, THRUST, UUV};
 use fmu_tests::Instance;
 
-pub const REALS_OUT: [&str; 18] = [
-    "thrust[1]",
-    "thrust[2]",
-    "thrust[3]",
-    "thrust[4]",
-    "thrust[5]",
-    "thrust[6]",
-    "tau.X",
-    "tau.Y",
-    "tau.Z",
-    "tau.N",
-    "ref.x",
-    "ref.y",
-    "ref.z",
-    "ref.psi",
-    "ref.u",
-    "ref.v",
-    "ref.w",
-    "ref.r",
+/// The Real outputs after the thrust ([`THRUST`]): the wrench and the reference.
+pub const TAU_REF: [&str; 12] = [
+    "tau.X", "tau.Y", "tau.Z", "tau.N", "ref.x", "ref.y", "ref.z", "ref.psi", "ref.u", "ref.v",
+    "ref.w", "ref.r",
 ];
+
+/// Every Real output: the thrust, then [`TAU_REF`].
+pub fn reals_out() -> Vec<&'static str> {
+    THRUST.iter().chain(&TAU_REF).copied().collect()
+}
 
 pub const COUNTERS: [&str; 6] = [
     "solves",
@@ -44,7 +34,7 @@ pub fn controller(name: &str, s: &Scenario) -> Instance {
 
 /// Every output, as bits (Reals, then counters, then `triggered`).
 pub fn outputs(c: &Instance) -> Vec<u64> {
-    let (s1, r) = c.get(&REALS_OUT);
+    let (s1, r) = c.get(&reals_out());
     let (s2, i) = c.get_int(&COUNTERS);
     let (s3, b) = c.get_bool(&["triggered", "localMode"]);
     assert_eq!((s1, s2, s3), (Status::Ok, Status::Ok, Status::Ok));
