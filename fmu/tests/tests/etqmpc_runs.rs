@@ -4,6 +4,7 @@
 //! flipped, over steps of several ticks, and with its measurement guard.
 
 use controller::docking::{ControllerKind, DockingController};
+use controller::nmpc::NmpcSettings;
 use controller::scenario::{Run, Scenario};
 use controller::{State, Thrust};
 use fmi2::types::*;
@@ -132,7 +133,7 @@ fn the_link_in_the_fmu_equals_the_scenario_runners() {
 fn parameter_equals_the_scenario_runners(
     name: &str,
     configure: impl Fn(&Instance),
-    set: impl Fn(&mut controller::nmpc::NmpcSettings),
+    set: impl Fn(&mut NmpcSettings),
 ) {
     let mut s = Scenario::case(1).unwrap();
     let default = s.run(ControllerKind::Etqmpc, false).unwrap();
@@ -160,10 +161,7 @@ fn parameter_equals_the_scenario_runners(
 /// A Boolean NMPC parameter set to the other of Case I's value of `field`
 /// against the scenario runner with that setting
 /// ([`parameter_equals_the_scenario_runners`]).
-fn boolean_parameter_flipped(
-    name: &str,
-    field: fn(&mut controller::nmpc::NmpcSettings) -> &mut bool,
-) {
+fn boolean_parameter_flipped(name: &str, field: fn(&mut NmpcSettings) -> &mut bool) {
     let flipped = !*field(&mut Scenario::case(1).unwrap().controller.nmpc);
     parameter_equals_the_scenario_runners(
         name,
@@ -214,42 +212,46 @@ fn rti_beyond_its_measured_horizons_is_warned_at_exit_init() {
 
 #[test]
 fn the_first_qp_active_set_parameter_equals_the_scenario_runners() {
-    // Off at Case I's N = 5 by default (from N = 8); switched on for every N here.
-    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
-    assert_eq!(nmpc.horizon, 5);
-    assert!(!nmpc.first_qp_active_set());
-    min_horizon_parameter_at_always("nmpc.qpFirstActiveSetMinHorizon", |n| {
-        &mut n.qp_first_active_set_min_horizon
-    });
+    // From N = 8 by default.
+    min_horizon_parameter_at_always(
+        "nmpc.qpFirstActiveSetMinHorizon",
+        |n| &mut n.qp_first_active_set_min_horizon,
+        NmpcSettings::first_qp_active_set,
+    );
 }
 
 #[test]
 fn the_law_warm_start_parameter_equals_the_scenario_runners() {
-    // Off at Case I's N = 5 by default (from N = 10); switched on for every N here.
-    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
-    assert!(!nmpc.law_warm_start());
-    min_horizon_parameter_at_always("nmpc.lawWarmStartMinHorizon", |n| {
-        &mut n.law_warm_start_min_horizon
-    });
+    // From N = 10 by default.
+    min_horizon_parameter_at_always(
+        "nmpc.lawWarmStartMinHorizon",
+        |n| &mut n.law_warm_start_min_horizon,
+        NmpcSettings::law_warm_start,
+    );
 }
 
 #[test]
 fn the_adjoint_iterations_parameter_equals_the_scenario_runners() {
-    // Off at Case I's N = 5 by default (from N = 10); switched on for every N here.
-    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
-    assert!(!nmpc.adjoint_iterations());
-    min_horizon_parameter_at_always("nmpc.adjointIterationsMinHorizon", |n| {
-        &mut n.adjoint_iterations_min_horizon
-    });
+    // From N = 10 by default.
+    min_horizon_parameter_at_always(
+        "nmpc.adjointIterationsMinHorizon",
+        |n| &mut n.adjoint_iterations_min_horizon,
+        NmpcSettings::adjoint_iterations,
+    );
 }
 
 /// A `*MinHorizon` parameter at `MIN_HORIZON_ALWAYS` (its feature on at every
 /// N) against the scenario runner with the setting `field` alike
-/// ([`parameter_equals_the_scenario_runners`]).
+/// ([`parameter_equals_the_scenario_runners`]). The feature (`on`) is off at
+/// Case I's N = 5 by default, so the comparison is one with it switched on.
 fn min_horizon_parameter_at_always(
     name: &str,
-    field: fn(&mut controller::nmpc::NmpcSettings) -> &mut usize,
+    field: fn(&mut NmpcSettings) -> &mut usize,
+    on: fn(&NmpcSettings) -> bool,
 ) {
+    let nmpc = Scenario::case(1).unwrap().controller.nmpc;
+    assert_eq!(nmpc.horizon, 5);
+    assert!(!on(&nmpc), "{name}: on at Case I's N = 5 by default");
     let always = controller::nmpc::MIN_HORIZON_ALWAYS;
     parameter_equals_the_scenario_runners(
         name,
