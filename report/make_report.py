@@ -21,8 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-from figures import (  # figures sets matplotlib's backend and style first
-    COLORS, NAMES, UNITS, fig_3d, fig_channels, fig_errors, fig_thrust, fig_trigger, fig_sigma, np, plt,
+import numpy as np
+from figures import (  # first matplotlib user: it sets the backend and the plot style
+    COLORS, NAMES, UNITS, fig_3d, fig_channels, fig_errors, fig_thrust, fig_trigger, fig_sigma, plt,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
