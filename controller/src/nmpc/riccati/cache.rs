@@ -145,6 +145,8 @@ pub struct RiccatiCache {
     pub p_mat: Vec<Mat8>,
     pub p_vec: Vec<State>,
     pub gain: Vec<Mat68>,
+    /// The gains transposed, for `gain' v` in the Riccati pass (`matvec`).
+    pub gain_t: Vec<Mat86>,
     pub feedforward: Vec<Thrust>,
     pub chol: Vec<Chol6>,
     /// Nonzero rows of each column of `A_k` and of `B_k` (`sparse::column_masks`,
@@ -195,6 +197,7 @@ impl RiccatiCache {
             p_mat: vec![StateJacobian::zeros(); n + 1],
             p_vec: vec![State::zeros(); n + 1],
             gain: vec![Mat68::zeros(); n],
+            gain_t: vec![Mat86::zeros(); n],
             feedforward: vec![Thrust::zeros(); n],
             chol: vec![Chol6::default(); n],
             mask_a: vec![[u8::MAX; 8]; n],

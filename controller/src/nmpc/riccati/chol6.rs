@@ -50,9 +50,33 @@ pub fn factor(h: &Mat6) -> Option<Chol6> {
 }
 
 impl Chol6 {
-    /// `H^-1 b` for `C` right-hand sides (one: a vector): each step updates a
-    /// whole row of them (independent lanes), so the dependent chain is paid once.
+    /// `H^-1 b` for `C` right-hand sides (one: a vector); the solver takes
+    /// `solve_neg_into`, the tests compare both with nalgebra through this.
+    #[cfg(test)]
     pub fn solve<const C: usize>(&self, b: &SMatrix<f64, 6, C>) -> SMatrix<f64, 6, C> {
+        let x = self.solve_rows(b);
+        SMatrix::from_fn(|i, c| x[i][c])
+    }
+
+    /// `-H^-1 b` into `out` (the gains, the feedforward): the numbers of
+    /// `-solve(b)` without a negation through nalgebra's element iterators,
+    /// which cost the factorisation more than the solve itself (callgrind).
+    pub fn solve_neg_into<const C: usize>(
+        &self,
+        b: &SMatrix<f64, 6, C>,
+        out: &mut SMatrix<f64, 6, C>,
+    ) {
+        let x = self.solve_rows(b);
+        for (c, col) in out.data.0.iter_mut().enumerate() {
+            for (i, v) in col.iter_mut().enumerate() {
+                *v = -x[i][c];
+            }
+        }
+    }
+
+    /// The solution row by row: each step updates a whole row of the
+    /// right-hand sides (independent lanes), so the dependent chain is paid once.
+    fn solve_rows<const C: usize>(&self, b: &SMatrix<f64, 6, C>) -> [[f64; C]; 6] {
         let l = &self.l;
         let mut x = [[0.0; C]; 6];
         for i in 0..6 {
@@ -84,7 +108,7 @@ impl Chol6 {
             }
             x[i] = row;
         }
-        SMatrix::from_fn(|i, c| x[i][c])
+        x
     }
 }
 
@@ -109,6 +133,10 @@ mod tests {
         // One right-hand side: the same numbers as a column of the many.
         let x3 = c.solve(&b.column(3).into_owned());
         assert!((x3 - x.column(3)).amax() < 1e-12 * reference.amax());
+        // The negated solve: exactly the negation of the solve.
+        let mut neg = SMatrix::<f64, 6, 8>::zeros();
+        c.solve_neg_into(&b, &mut neg);
+        assert_eq!(neg, -x);
     }
 
     #[test]

@@ -23,7 +23,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::cache::{Point, RiccatiCache};
-use super::{chol6, soc, sparse, Mat6, Mat9, Vec12, Vec9};
+use super::{matvec, soc, stage, Mat9, Vec12, Vec9};
 use crate::model::State;
 use crate::nmpc::qp::{QpData, VEL};
 use crate::thrusters::Thrust;
@@ -63,10 +63,12 @@ impl RiccatiCache {
         let n = self.n;
         for k in 0..n {
             let u = &pt.u[k];
-            res.u[k] = self.r_diag[k].component_mul(u) + self.r_lin[k] - self.b[k].tr_mul(&pt.y[k])
+            res.u[k] = self.r_diag[k].component_mul(u) + self.r_lin[k]
+                - matvec::tr_mul8(&self.b[k], &pt.y[k])
                 + head6(&pt.zu[k])
                 - tail6(&pt.zu[k]);
-            res.y[k] = pt.x[k + 1] - d.a[k] * pt.x[k] - self.b[k] * u - d.c[k];
+            res.y[k] =
+                pt.x[k + 1] - matvec::mul(&d.a[k], &pt.x[k]) - matvec::mul(&self.b[k], u) - d.c[k];
             let su = &pt.su[k];
             for i in 0..6 {
                 res.su[k][i] = u[i] + su[i] - self.u_ub[k][i];
@@ -77,7 +79,7 @@ impl RiccatiCache {
             let x = &pt.x[k];
             let mut rx = d.q_diag[k].component_mul(x) + d.q_lin[k] + pt.y[k - 1];
             if k < n {
-                rx -= d.a[k].tr_mul(&pt.y[k]);
+                rx -= matvec::tr_mul8(&d.a[k], &pt.y[k]);
             }
             let j = k - 1;
             let (sv, zb, sb) = (&pt.sv[j], &pt.zb[j], &pt.sb[j]);
@@ -227,57 +229,30 @@ impl RiccatiCache {
     }
 
     /// Backward Riccati recursion over the matrices: gains, cost-to-go and the
-    /// Cholesky factors of `R + B' P B`. False if one is not positive definite.
-    ///
-    /// The products skip the exact zeros of `A_k` and `B_k` and are formed a
-    /// whole column at a time (`sparse`), each entry summed in the order of the
-    /// dense nalgebra product it replaces, so the factors are bit-identical to
-    /// `B' (P B)`, `(P B)' A`, `A' (P A) + hux' gain`. Of `R + B' P B` only the
-    /// lower triangle is stored (the Cholesky factor reads no more), and the
-    /// cost-to-go is formed transposed (it is symmetrised).
+    /// Cholesky factors of `R + B' P B` (`stage`, bit for bit the dense
+    /// recursion's numbers). False if one is not positive definite.
     pub fn factor(&mut self, d: &QpData) -> bool {
         self.factored_on_set = false;
         for k in (0..self.n).rev() {
-            let p = &self.p_mat[k + 1];
-            let (a, b) = (&d.a[k], &self.b[k]);
-            // Copies: borrowed from `self`, the masks cost 5-8 % of a factorisation
-            // (measured; the compiler cannot keep them in registers).
-            let (ma, mb) = (self.mask_a[k], self.mask_b[k]);
-            let pb_t = sparse::mul(p, b, &mb).transpose();
-            // `B' P B` row by row as `(P B)' B`'s columns; the Cholesky factor
-            // reads the lower triangle.
-            let mut huu = Mat6::zeros();
-            for i in 0..6 {
-                let row = sparse::combine_pairs(&pb_t, &b.column(i).into_owned(), mb[i]);
-                for j in 0..=i {
-                    huu[(i, j)] = row[j];
-                }
-                huu[(i, i)] += self.r_red[k][i];
-            }
-            let hux = sparse::tr_mul(&pb_t, a, &ma);
-            let Some(chol) = chol6::factor(&huu) else {
-                return false;
+            let (head, tail) = self.p_mat.split_at_mut(k + 1);
+            let stage = stage::Stage {
+                p: &tail[0],
+                a: &d.a[k],
+                b: &self.b[k],
+                mask_a: &self.mask_a[k],
+                mask_b: &self.mask_b[k],
+                r: &self.r_red[k],
+                q: &self.q_red[k],
             };
-            let gain = -chol.solve(&hux);
-            if k >= 1 {
-                let pa_t = sparse::mul(p, a, &ma).transpose();
-                // `(A' P A + hux' gain)'`, column by column: it is symmetrised.
-                // (This is `sparse::tr_mul(&pa_t, a, &ma)` accumulated in place;
-                // the product and an add measured 565 against 555 us per SQP
-                // solve at N = 100, bit-identical.)
-                let mut pk_t = gain.transpose() * hux;
-                for i in 0..8 {
-                    let ai = a.column(i).into_owned();
-                    let col = sparse::combine_pairs(&pa_t, &ai, ma[i]) + pk_t.column(i);
-                    pk_t.set_column(i, &col);
-                }
-                for i in 0..8 {
-                    pk_t[(i, i)] += self.q_red[k][i];
-                }
-                self.p_mat[k] = (pk_t + pk_t.transpose()) * 0.5;
+            let out = stage::Factors {
+                chol: &mut self.chol[k],
+                gain: &mut self.gain[k],
+                gain_t: &mut self.gain_t[k],
+                p: if k >= 1 { Some(&mut head[k]) } else { None },
+            };
+            if !stage.factor(out) {
+                return false;
             }
-            self.gain[k] = gain;
-            self.chol[k] = chol;
         }
         true
     }
@@ -374,19 +349,21 @@ impl RiccatiCache {
         let n = self.n;
         for k in (0..n).rev() {
             let ct = -self.res.y[k];
-            let pc = self.p_mat[k + 1] * ct + self.p_vec[k + 1];
-            let hu = self.g_u[k] + self.b[k].tr_mul(&pc);
-            self.feedforward[k] = -self.chol[k].solve(&hu);
+            let pc = matvec::mul(&self.p_mat[k + 1], &ct) + self.p_vec[k + 1];
+            let hu = self.g_u[k] + matvec::tr_mul8(&self.b[k], &pc);
+            self.chol[k].solve_neg_into(&hu, &mut self.feedforward[k]);
             if k >= 1 {
-                self.p_vec[k] = self.g_x[k] + d.a[k].tr_mul(&pc) + self.gain[k].tr_mul(&hu);
+                self.p_vec[k] = self.g_x[k]
+                    + matvec::tr_mul8(&d.a[k], &pc)
+                    + matvec::tr_mul6(&self.gain_t[k], &hu);
             }
         }
         let dir = &mut self.dir;
         dir.x[0] = State::zeros();
         for k in 0..n {
-            let du = self.gain[k] * dir.x[k] + self.feedforward[k];
-            let xn = d.a[k] * dir.x[k] + self.b[k] * du - self.res.y[k];
-            dir.y[k] = -(self.p_mat[k + 1] * xn + self.p_vec[k + 1]);
+            let du = matvec::mul(&self.gain[k], &dir.x[k]) + self.feedforward[k];
+            let xn = matvec::mul(&d.a[k], &dir.x[k]) + matvec::mul(&self.b[k], &du) - self.res.y[k];
+            dir.y[k] = -(matvec::mul(&self.p_mat[k + 1], &xn) + self.p_vec[k + 1]);
             dir.u[k] = du;
             dir.x[k + 1] = xn;
         }

@@ -40,7 +40,10 @@
 //!   the set alone.
 //! - The factorisation's products with `A_k` and `B_k` skip their exact zeros
 //!   (heave decoupled, nothing depends on the position: 38 of 64 and 20 of 48)
-//!   and give bit for bit the dense products' numbers (`sparse`).
+//!   and give bit for bit the dense products' numbers (`sparse`); each stage is
+//!   factored over plain column arrays, in place (`stage`), and the passes'
+//!   products with one vector are written over the same arrays (`matvec`), in
+//!   nalgebra's order of summation, so that every figure stays bit for bit.
 //! - Thrust is scaled by `u_scale` (newtons to O(1)) inside the solver.
 //! - Failures (non-finite numbers, a factor that is not positive definite, a
 //!   stalled step, the iteration cap, a rate weight) are reported as a status;
@@ -51,9 +54,11 @@ mod cache;
 mod chol6;
 mod engine;
 mod equalities;
+mod matvec;
 mod soc;
 mod solver;
 mod sparse;
+mod stage;
 mod unconstrained;
 
 pub use solver::RiccatiQp;

@@ -9,18 +9,19 @@
 //! factorisation.
 //!
 //! The zeros are found at run time (a bit mask of the nonzero rows of each
-//! column), so nothing here assumes the model. Each product is formed a whole
-//! column at a time (so it vectorises) and sums the remaining terms of every
-//! entry in the order nalgebra's dense product sums all of them: ascending `r`
-//! for `V M` (`gemm`), and for `U' c` (`tr_mul`, an 8-long dot per entry) the
-//! pairs `(u_r c_r + u_{r+4} c_{r+4})`, `r = 0..4`, in turn. A skipped term is
+//! column), so nothing here assumes the model. The sums work on plain column
+//! arrays (nalgebra's storage; `stage` lays its intermediates out for them):
+//! each forms a whole column of a product at a time (so it vectorises) and sums
+//! the remaining terms of every entry in the order nalgebra's dense product
+//! sums all of them: ascending `r` for `V M` (`gemm`), and for `U' c`
+//! (`tr_mul`, an 8-long dot per entry) the pairs `(u_r c_r + u_{r+4} c_{r+4})`,
+//! `r = 0..4`, in turn. A skipped term is
 //! a zero product, and adding a zero leaves a sum unchanged, so the results are
 //! bit-identical to the dense ones (up to the sign of an exact zero, which no
 //! later step reads: checked end to end, every `etqmpc dock` CSV is unchanged).
 //! A NaN or an infinity counts as nonzero, so a breakdown still shows.
 
-use crate::model::State;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 /// Bit `i` of entry `j` is set where `m[(i, j)]` is not exactly zero.
 pub fn column_masks<const C: usize>(m: &SMatrix<f64, 8, C>) -> [u8; C] {
@@ -37,14 +38,17 @@ pub fn column_masks<const C: usize>(m: &SMatrix<f64, 8, C>) -> [u8; C] {
 /// `sum_r c_r v_r` over the columns `v_r` of `v` and the set bits of `mask`,
 /// in ascending `r`: a column of nalgebra's `V C` (`c` a column of `C`), with
 /// the terms of the zero coefficients left out.
-#[inline]
-fn combine<const L: usize>(v: &SMatrix<f64, L, 8>, c: &State, mask: u8) -> SVector<f64, L> {
-    let mut out = SVector::<f64, L>::zeros();
+#[inline(always)]
+pub fn combine<const L: usize>(v: &[[f64; L]; 8], c: &[f64; 8], mask: u8) -> [f64; L] {
+    let mut out = [0.0; L];
     let mut bits = mask;
     while bits != 0 {
         let r = bits.trailing_zeros() as usize;
         bits &= bits - 1;
-        out += v.column(r) * c[r];
+        let cr = c[r];
+        for i in 0..L {
+            out[i] += v[r][i] * cr;
+        }
     }
     out
 }
@@ -54,59 +58,30 @@ fn combine<const L: usize>(v: &SMatrix<f64, L, 8>, c: &State, mask: u8) -> SVect
 /// pairs in turn). Entry `i` is then bit for bit `u_i . c` for the vector `u_i`
 /// that `v` holds as its row `i`: one call gives all of `U' c` (nalgebra's
 /// `U.tr_mul(c)` with `U = v'`), the terms of the zero coefficients left out.
-#[inline]
-pub fn combine_pairs<const L: usize>(
-    v: &SMatrix<f64, L, 8>,
-    c: &State,
-    mask: u8,
-) -> SVector<f64, L> {
-    let mut out = SVector::<f64, L>::zeros();
+#[inline(always)]
+pub fn combine_pairs<const L: usize>(v: &[[f64; L]; 8], c: &[f64; 8], mask: u8) -> [f64; L] {
+    let mut out = [0.0; L];
     for r in 0..4 {
         let (lo, hi) = (mask & (1 << r) != 0, mask & (1 << (r + 4)) != 0);
+        let (cl, ch) = (c[r], c[r + 4]);
         match (lo, hi) {
-            (true, true) => out += v.column(r) * c[r] + v.column(r + 4) * c[r + 4],
-            (true, false) => out += v.column(r) * c[r],
-            (false, true) => out += v.column(r + 4) * c[r + 4],
+            (true, true) => {
+                for i in 0..L {
+                    out[i] += v[r][i] * cl + v[r + 4][i] * ch;
+                }
+            }
+            (true, false) => {
+                for i in 0..L {
+                    out[i] += v[r][i] * cl;
+                }
+            }
+            (false, true) => {
+                for i in 0..L {
+                    out[i] += v[r + 4][i] * ch;
+                }
+            }
             (false, false) => {}
         }
-    }
-    out
-}
-
-/// `V M` as nalgebra's dense product sums it, the terms `masks[j]` has no bit
-/// for (`column_masks(M)`) left out.
-#[inline]
-pub fn mul<const L: usize, const C: usize>(
-    v: &SMatrix<f64, L, 8>,
-    m: &SMatrix<f64, 8, C>,
-    masks: &[u8; C],
-) -> SMatrix<f64, L, C> {
-    by_columns(v, m, masks, combine)
-}
-
-/// `U' M` as nalgebra's `U.tr_mul(M)` sums it (an 8-long dot per entry), from
-/// `u_t = U'`, the terms `masks[j]` has no bit for (`column_masks(M)`) left out.
-#[inline]
-pub fn tr_mul<const L: usize, const C: usize>(
-    u_t: &SMatrix<f64, L, 8>,
-    m: &SMatrix<f64, 8, C>,
-    masks: &[u8; C],
-) -> SMatrix<f64, L, C> {
-    by_columns(u_t, m, masks, combine_pairs)
-}
-
-/// Column `j` of the product: `sum` of `v`'s columns weighted by column `j`
-/// of `m`, over the set bits of `masks[j]`.
-#[inline(always)]
-fn by_columns<const L: usize, const C: usize>(
-    v: &SMatrix<f64, L, 8>,
-    m: &SMatrix<f64, 8, C>,
-    masks: &[u8; C],
-    sum: impl Fn(&SMatrix<f64, L, 8>, &State, u8) -> SVector<f64, L>,
-) -> SMatrix<f64, L, C> {
-    let mut out = SMatrix::<f64, L, C>::zeros();
-    for (j, mask) in masks.iter().enumerate() {
-        out.set_column(j, &sum(v, &m.column(j).into_owned(), *mask));
     }
     out
 }
@@ -139,6 +114,35 @@ mod tests {
         ]
     }
 
+    /// `combine` or `combine_pairs`: one column of a product.
+    type ColumnSum<const L: usize> = fn(&[[f64; L]; 8], &[f64; 8], u8) -> [f64; L];
+
+    /// The product whose column `j` is `sum(v, m_j, mask_j)`: `V M` from
+    /// `combine`, `U' M` from `combine_pairs` on `v = U'`.
+    fn by_columns<const L: usize, const C: usize>(
+        v: &SMatrix<f64, L, 8>,
+        m: &SMatrix<f64, 8, C>,
+        sum: ColumnSum<L>,
+    ) -> SMatrix<f64, L, C> {
+        let masks = column_masks(m);
+        let cols = std::array::from_fn(|j| sum(&v.data.0, &m.data.0[j], masks[j]));
+        SMatrix::from_data(nalgebra::ArrayStorage(cols))
+    }
+
+    fn mul<const L: usize, const C: usize>(
+        v: &SMatrix<f64, L, 8>,
+        m: &SMatrix<f64, 8, C>,
+    ) -> SMatrix<f64, L, C> {
+        by_columns(v, m, combine)
+    }
+
+    fn tr_mul<const L: usize, const C: usize>(
+        u_t: &SMatrix<f64, L, 8>,
+        m: &SMatrix<f64, 8, C>,
+    ) -> SMatrix<f64, L, C> {
+        by_columns(u_t, m, combine_pairs)
+    }
+
     // Exact equality throughout: bit-identity is the module's whole point.
     #[test]
     fn products_equal_nalgebras_dense_ones_exactly() {
@@ -147,12 +151,11 @@ mod tests {
             let b: SMatrix<f64, 8, 6> = sparse_matrix(n + 1, zero);
             let p: SMatrix<f64, 8, 8> = sparse_matrix(7, |_, _| false);
             let u6: SMatrix<f64, 8, 6> = sparse_matrix(9, |_, _| false);
-            let (ma, mb) = (column_masks(&a), column_masks(&b));
-            assert_eq!(mul(&p, &a, &ma), p * a);
-            assert_eq!(mul(&p, &b, &mb), p * b);
-            assert_eq!(tr_mul(&p.transpose(), &a, &ma), p.tr_mul(&a));
-            assert_eq!(tr_mul(&p.transpose(), &b, &mb), p.tr_mul(&b));
-            assert_eq!(tr_mul(&u6.transpose(), &a, &ma), u6.tr_mul(&a));
+            assert_eq!(mul(&p, &a), p * a);
+            assert_eq!(mul(&p, &b), p * b);
+            assert_eq!(tr_mul(&p.transpose(), &a), p.tr_mul(&a));
+            assert_eq!(tr_mul(&p.transpose(), &b), p.tr_mul(&b));
+            assert_eq!(tr_mul(&u6.transpose(), &a), u6.tr_mul(&a));
         }
     }
 
@@ -164,7 +167,7 @@ mod tests {
         a[(5, 2)] = f64::INFINITY;
         assert_eq!(column_masks(&a)[..4], [1, 0b1010, 0b10_0100, 0b1000]);
         let p = SMatrix::<f64, 8, 8>::from_element(1.0);
-        let pa = mul(&p, &a, &column_masks(&a));
+        let pa = mul(&p, &a);
         assert!(pa.column(1).iter().all(|v| v.is_nan()));
         assert!(pa.column(2).iter().all(|v| v.is_infinite()));
     }

@@ -1,4 +1,4 @@
-use super::super::Mat8;
+use super::super::{chol6, sparse, Mat8};
 use super::*;
 use crate::model::Uuv;
 use crate::nmpc::settings::NmpcSettings;
