@@ -26,30 +26,43 @@ impl Default for Chol6 {
 
 /// The factor of a symmetric positive definite `h` (its lower triangle is
 /// read); `None` if a pivot is not positive and finite.
+#[cfg(test)]
 pub fn factor(h: &Mat6) -> Option<Chol6> {
-    let mut c = Chol6 { l: [[0.0; 6]; 6] };
-    for j in 0..6 {
-        let mut d = h[(j, j)];
-        for k in 0..j {
-            d -= c.l[j][k] * c.l[j][k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return None;
-        }
-        let ljj = d.sqrt();
-        c.l[j][j] = ljj;
-        for i in j + 1..6 {
-            let mut v = h[(i, j)];
-            for k in 0..j {
-                v -= c.l[i][k] * c.l[j][k];
-            }
-            c.l[i][j] = v / ljj;
-        }
-    }
-    Some(c)
+    let mut c = Chol6::default();
+    c.refactor(h).then_some(c)
 }
 
 impl Chol6 {
+    /// Factor `h` in place (its lower triangle is read; the factor is written
+    /// where it is kept, not returned and copied); false, the factor then
+    /// meaningless, if a pivot is not positive and finite.
+    // Index loops: the textbook's, over rows and columns of one triangle.
+    #[allow(clippy::needless_range_loop)]
+    pub fn refactor(&mut self, h: &Mat6) -> bool {
+        let l = &mut self.l;
+        // Checked once at the end, not per pivot (a branch per pivot was 1.3 % of
+        // the Case I run's instructions): after a pivot that fails the numbers
+        // are meaningless, and the factor is refused.
+        let mut definite = true;
+        for j in 0..6 {
+            let mut d = h[(j, j)];
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            definite &= d > 0.0 && d.is_finite();
+            let ljj = d.sqrt();
+            l[j][j] = ljj;
+            for i in j + 1..6 {
+                let mut v = h[(i, j)];
+                for k in 0..j {
+                    v -= l[i][k] * l[j][k];
+                }
+                l[i][j] = v / ljj;
+            }
+        }
+        definite
+    }
+
     /// `H^-1 b` for `C` right-hand sides (one: a vector); the solver takes
     /// `solve_neg_into`, the tests compare both with nalgebra through this.
     #[cfg(test)]
@@ -58,20 +71,29 @@ impl Chol6 {
         SMatrix::from_fn(|i, c| x[i][c])
     }
 
-    /// `-H^-1 b` into `out` (the gains, the feedforward): the numbers of
-    /// `-solve(b)` without a negation through nalgebra's element iterators,
-    /// which cost the factorisation more than the solve itself (callgrind).
+    /// `-H^-1 b` into `out` and its transpose into `out_t` (the gains): the
+    /// numbers of `-solve(b)` without a negation through nalgebra's element
+    /// iterators, which cost the factorisation more than the solve itself
+    /// (callgrind).
     pub fn solve_neg_into<const C: usize>(
         &self,
         b: &SMatrix<f64, 6, C>,
         out: &mut SMatrix<f64, 6, C>,
+        out_t: &mut SMatrix<f64, C, 6>,
     ) {
         let x = self.solve_rows(b);
-        for (c, col) in out.data.0.iter_mut().enumerate() {
-            for (i, v) in col.iter_mut().enumerate() {
-                *v = -x[i][c];
+        for (i, row) in x.iter().enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                out_t.data.0[i][c] = -v;
+                out.data.0[c][i] = -v;
             }
         }
+    }
+
+    /// `-H^-1 b` for one right-hand side (the feedforward).
+    pub fn solve_neg(&self, b: &SMatrix<f64, 6, 1>) -> SMatrix<f64, 6, 1> {
+        let x = self.solve_rows(b);
+        SMatrix::from_fn(|i, _| -x[i][0])
     }
 
     /// The solution row by row: each step updates a whole row of the
@@ -134,9 +156,11 @@ mod tests {
         let x3 = c.solve(&b.column(3).into_owned());
         assert!((x3 - x.column(3)).amax() < 1e-12 * reference.amax());
         // The negated solve: exactly the negation of the solve.
-        let mut neg = SMatrix::<f64, 6, 8>::zeros();
-        c.solve_neg_into(&b, &mut neg);
+        let (mut neg, mut neg_t) = (SMatrix::<f64, 6, 8>::zeros(), SMatrix::zeros());
+        c.solve_neg_into(&b, &mut neg, &mut neg_t);
         assert_eq!(neg, -x);
+        assert_eq!(neg_t, -x.transpose());
+        assert_eq!(c.solve_neg(&b.column(3).into_owned()), -x3);
     }
 
     #[test]

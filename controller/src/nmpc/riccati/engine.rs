@@ -351,7 +351,7 @@ impl RiccatiCache {
             let ct = -self.res.y[k];
             let pc = matvec::mul(&self.p_mat[k + 1], &ct) + self.p_vec[k + 1];
             let hu = self.g_u[k] + matvec::tr_mul8(&self.b[k], &pc);
-            self.chol[k].solve_neg_into(&hu, &mut self.feedforward[k]);
+            self.feedforward[k] = self.chol[k].solve_neg(&hu);
             if k >= 1 {
                 self.p_vec[k] = self.g_x[k]
                     + matvec::tr_mul8(&d.a[k], &pc)

@@ -13,7 +13,7 @@
 //! factors are bit for bit those of the dense recursion (`engine`'s test
 //! `factor_equals_the_dense_recursion_exactly`).
 
-use super::chol6::{self, Chol6};
+use super::chol6::Chol6;
 use super::sparse::{combine, combine_pairs};
 use super::{Mat6, Mat68, Mat8, Mat86};
 use crate::model::State;
@@ -44,7 +44,7 @@ pub struct Factors<'a> {
 
 impl Stage<'_> {
     /// Factor the stage into `out`; false if `R + B' P B` is not positive
-    /// definite (then `out` is as it was).
+    /// definite (then the factor is meaningless and the rest as it was).
     pub fn factor(&self, out: Factors<'_>) -> bool {
         let (pc, ac, bc) = (&self.p.data.0, &self.a.data.0, &self.b.data.0);
         let (ma, mb) = (self.mask_a, self.mask_b);
@@ -70,14 +70,12 @@ impl Stage<'_> {
         for j in 0..8 {
             hux.data.0[j] = combine_pairs(&pbt, &ac[j], ma[j]);
         }
-        let Some(chol) = chol6::factor(&huu) else {
+        if !out.chol.refactor(&huu) {
             return false;
-        };
-        chol.solve_neg_into(&hux, out.gain);
-        *out.gain_t = out.gain.transpose();
-        *out.chol = chol;
+        }
+        out.chol.solve_neg_into(&hux, out.gain, out.gain_t);
         if let Some(p_out) = out.p {
-            self.cost_to_go(&hux, out.gain, p_out);
+            self.cost_to_go(&hux, out.gain_t, p_out);
         }
         true
     }
@@ -86,7 +84,7 @@ impl Stage<'_> {
     /// with nalgebra: `K' hux` a dense product (column `j` over ascending `r`
     /// of row `r` of `K` times `hux[(r, j)]`), then `A' P A`'s column `j`
     /// added to it, `Q` on the diagonal, the whole symmetrised.
-    fn cost_to_go(&self, hux: &Mat68, gain: &Mat68, p_out: &mut Mat8) {
+    fn cost_to_go(&self, hux: &Mat68, gain_t: &Mat86, p_out: &mut Mat8) {
         let (pc, ac, ma) = (&self.p.data.0, &self.a.data.0, self.mask_a);
         // `(P A)'` as the columns `combine_pairs` reads: `pat[r][l] = (P A)[(r, l)]`.
         let mut pat = [[0.0; 8]; 8];
@@ -96,17 +94,18 @@ impl Stage<'_> {
                 pat[i][l] = col[i];
             }
         }
-        let (g, hx) = (&gain.data.0, &hux.data.0);
+        // Row `r` of `K` is column `r` of `K'`, contiguous.
+        let (g, hx) = (&gain_t.data.0, &hux.data.0);
         let mut pk = [[0.0; 8]; 8];
         for j in 0..8 {
             let mut col = [0.0; 8];
             for l in 0..8 {
-                col[l] = g[l][0] * hx[j][0];
+                col[l] = g[0][l] * hx[j][0];
             }
             for r in 1..6 {
                 let h = hx[j][r];
                 for l in 0..8 {
-                    col[l] += g[l][r] * h;
+                    col[l] += g[r][l] * h;
                 }
             }
             let apa = combine_pairs(&pat, &ac[j], ma[j]);
