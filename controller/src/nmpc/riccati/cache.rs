@@ -145,7 +145,8 @@ pub struct RiccatiCache {
     pub p_mat: Vec<Mat8>,
     pub p_vec: Vec<State>,
     pub gain: Vec<Mat68>,
-    /// The gains transposed, for `gain' v` in the Riccati pass (`matvec`).
+    /// The gains transposed: `K' v` in the Riccati pass (`matvec`) and the
+    /// cost-to-go's `K' hux` (`stage`) read its contiguous columns.
     pub gain_t: Vec<Mat86>,
     pub feedforward: Vec<Thrust>,
     pub chol: Vec<Chol6>,
