@@ -11,7 +11,7 @@
 
 use super::cache::RiccatiCache;
 use super::equalities::{Equalities, Equality, Held, MAX_EQUALITIES};
-use super::{Mat68, Mat8, Mat86, Vec12};
+use super::{Mat8, Mat86, Vec12};
 use crate::model::State;
 use crate::nmpc::qp::{QpData, Velocity, VEL};
 use crate::thrusters::Thrust;
@@ -47,10 +47,8 @@ pub struct ActiveSet {
     pub ready: bool,
     /// The multipliers of the velocity rows on their bound, of the last step.
     vel_mult: Vec<Velocity>,
-    /// Scratch: B with the held columns zeroed, its transpose and its column
-    /// masks.
+    /// Scratch: B with the held columns zeroed, and its column masks.
     b_free: Vec<Mat86>,
-    b_t_free: Vec<Mat68>,
     mask_b_free: Vec<[u8; 6]>,
     /// Scratch: the rows held as equalities in a step.
     eq: Equalities,
@@ -77,7 +75,6 @@ impl ActiveSet {
             ready: false,
             vel_mult: vec![Velocity::zeros(); n],
             b_free: vec![Mat86::zeros(); n],
-            b_t_free: vec![Mat68::zeros(); n],
             mask_b_free: vec![[0; 6]; n],
             eq: Equalities::new(n),
         }
@@ -309,12 +306,10 @@ impl RiccatiCache {
         }
         for k in 0..n {
             set.b_free[k] = self.b[k];
-            set.b_t_free[k] = self.b_t[k];
             set.mask_b_free[k] = self.mask_b[k];
             for i in 0..6 {
                 if set.thrust[k][i] != 0 {
                     set.b_free[k].column_mut(i).fill(0.0);
-                    set.b_t_free[k].row_mut(i).fill(0.0);
                     set.mask_b_free[k][i] = 0;
                 }
             }
@@ -370,7 +365,6 @@ impl RiccatiCache {
             self.p_mat[n] = pn;
             self.p_vec[n] = gn;
             std::mem::swap(&mut self.b, &mut set.b_free);
-            std::mem::swap(&mut self.b_t, &mut set.b_t_free);
             std::mem::swap(&mut self.mask_b, &mut set.mask_b_free);
             // The matrices unchanged since this set's last factorisation (cone
             // inactive, so `P_N` is the weight's): the factors are still those.
@@ -392,7 +386,6 @@ impl RiccatiCache {
                 }
             }
             std::mem::swap(&mut self.b, &mut set.b_free);
-            std::mem::swap(&mut self.b_t, &mut set.b_t_free);
             std::mem::swap(&mut self.mask_b, &mut set.mask_b_free);
             *f += u32::from(!reuse);
             if !ok {

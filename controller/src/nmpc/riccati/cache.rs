@@ -154,10 +154,6 @@ pub struct RiccatiCache {
     /// set with the data by the solver's `load_data`): the products skip the rest.
     pub mask_a: Vec<[u8; 8]>,
     pub mask_b: Vec<[u8; 6]>,
-    /// `A_k'` and `B_k'`, set with the masks: `A_k' v` and `B_k' v` in the
-    /// residuals and the Riccati pass read their columns (`matvec::tr_mul8`).
-    pub a_t: Vec<Mat8>,
-    pub b_t: Vec<Mat68>,
     /// Scales of the data for the relative stopping tests.
     pub norm_h: f64,
     pub norm_q: f64,
@@ -206,8 +202,6 @@ impl RiccatiCache {
             feedforward: vec![Thrust::zeros(); n],
             chol: vec![Chol6::default(); n],
             mask_a: vec![[u8::MAX; 8]; n],
-            a_t: vec![Mat8::zeros(); n],
-            b_t: vec![Mat68::zeros(); n],
             mask_b: vec![[u8::MAX; 6]; n],
             norm_h: 1.0,
             norm_q: 1.0,

@@ -64,7 +64,7 @@ impl RiccatiCache {
         for k in 0..n {
             let u = &pt.u[k];
             res.u[k] = self.r_diag[k].component_mul(u) + self.r_lin[k]
-                - matvec::tr_mul8(&self.b_t[k], &pt.y[k])
+                - matvec::tr_mul8(&self.b[k], &pt.y[k])
                 + head6(&pt.zu[k])
                 - tail6(&pt.zu[k]);
             res.y[k] =
@@ -79,7 +79,7 @@ impl RiccatiCache {
             let x = &pt.x[k];
             let mut rx = d.q_diag[k].component_mul(x) + d.q_lin[k] + pt.y[k - 1];
             if k < n {
-                rx -= matvec::tr_mul8(&self.a_t[k], &pt.y[k]);
+                rx -= matvec::tr_mul8(&d.a[k], &pt.y[k]);
             }
             let j = k - 1;
             let (sv, zb, sb) = (&pt.sv[j], &pt.zb[j], &pt.sb[j]);
@@ -350,11 +350,11 @@ impl RiccatiCache {
         for k in (0..n).rev() {
             let ct = -self.res.y[k];
             let pc = matvec::mul(&self.p_mat[k + 1], &ct) + self.p_vec[k + 1];
-            let hu = self.g_u[k] + matvec::tr_mul8(&self.b_t[k], &pc);
+            let hu = self.g_u[k] + matvec::tr_mul8(&self.b[k], &pc);
             self.feedforward[k] = self.chol[k].solve_neg(&hu);
             if k >= 1 {
                 self.p_vec[k] = self.g_x[k]
-                    + matvec::tr_mul8(&self.a_t[k], &pc)
+                    + matvec::tr_mul8(&d.a[k], &pc)
                     + matvec::tr_mul6(&self.gain_t[k], &hu);
             }
         }

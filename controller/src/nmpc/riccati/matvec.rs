@@ -12,9 +12,7 @@
 //! - `M' x` for 8-long columns (nalgebra's unrolled `dot`): the pairs
 //!   `m_r x_r + m_{r+4} x_{r+4}` added to zero in ascending `r`;
 //! - `M' x` for 6-long columns (`dot` below its unrolled length): the products
-//!   added to zero one by one.
-//!
-//! Both `M' x` take `M'`, kept beside `M`, and form every entry at once.
+//!   added to zero one by one, which is `M x` over `M'` stored as columns.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -37,19 +35,17 @@ pub fn mul<const R: usize, const C: usize>(
     SVector::from_array_storage(nalgebra::ArrayStorage([y]))
 }
 
-/// `m' x` for a matrix of 8-long columns, from `m_t = m'` kept beside it, as
-/// nalgebra's `m.tr_mul(x)` sums it. From `m_t`'s columns (`m`'s rows) every
-/// entry's pairs are formed at once across the lanes; from `m` each entry
-/// was a horizontal sum of its own, and the Case I ETQMPC run took 2.1 % more
-/// instructions (8.50e8 against 8.31e8 with `A'` and `B'` kept).
+/// `m' x` for a matrix of 8-long columns, as nalgebra's `m.tr_mul(x)` sums it.
 #[inline(always)]
-pub fn tr_mul8<const C: usize>(m_t: &SMatrix<f64, C, 8>, x: &SVector<f64, 8>) -> SVector<f64, C> {
-    let (rows, x) = (&m_t.data.0, &x.data.0[0]);
+pub fn tr_mul8<const C: usize>(m: &SMatrix<f64, 8, C>, x: &SVector<f64, 8>) -> SVector<f64, C> {
+    let (cols, x) = (&m.data.0, &x.data.0[0]);
     let mut y = [0.0; C];
-    for r in 0..4 {
-        for i in 0..C {
-            y[i] += rows[r][i] * x[r] + rows[r + 4][i] * x[r + 4];
+    for (yj, col) in y.iter_mut().zip(cols) {
+        let mut pairs = [0.0; 4];
+        for r in 0..4 {
+            pairs[r] = col[r] * x[r] + col[r + 4] * x[r + 4];
         }
+        *yj = (((0.0 + pairs[0]) + pairs[1]) + pairs[2]) + pairs[3];
     }
     SVector::from_array_storage(nalgebra::ArrayStorage([y]))
 }
@@ -102,8 +98,8 @@ mod tests {
             same_bits(&mul(&a, &x), &(a * x));
             same_bits(&mul(&b, &u), &(b * u));
             same_bits(&mul(&g, &x), &(g * x));
-            same_bits(&tr_mul8(&a.transpose(), &x), &a.tr_mul(&x));
-            same_bits(&tr_mul8(&b.transpose(), &x), &b.tr_mul(&x));
+            same_bits(&tr_mul8(&a, &x), &a.tr_mul(&x));
+            same_bits(&tr_mul8(&b, &x), &b.tr_mul(&x));
             same_bits(&tr_mul6(&g.transpose(), &u), &g.tr_mul(&u));
         }
     }

@@ -431,9 +431,7 @@ impl RiccatiQp {
             // Kept Jacobians (and `u_scale`, a constant of the SQP): as loaded.
             if !d.jacobians_kept {
                 c.b[k] = d.b[k] * s;
-                c.b_t[k] = c.b[k].transpose();
                 c.mask_a[k] = sparse::column_masks(&d.a[k]);
-                c.a_t[k] = d.a[k].transpose();
                 c.mask_b[k] = sparse::column_masks(&c.b[k]);
             }
             c.r_diag[k] = d.r_diag[k] * (s * s);
