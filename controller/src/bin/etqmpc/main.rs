@@ -60,20 +60,21 @@ fn main() -> ExitCode {
         say!("{USAGE}");
         return ExitCode::SUCCESS;
     }
-    let result = parse_args()
-        .map_err(Stop::Usage)
-        .and_then(|args| match args.command.as_str() {
-            "plan" => cmd_plan(&args).map_err(Stop::Failed),
-            "dock" => cmd_dock(&args).map_err(Stop::Failed),
-            "sweep" => cmd_sweep(&args).map_err(Stop::Failed),
-            "study" => cmd_study(&args).map_err(Stop::Failed),
-            "reliability" => cmd_reliability(&args).map_err(Stop::Failed),
+    let result = parse_args().map_err(Stop::Usage).and_then(|args| {
+        let command = match args.command.as_str() {
+            "plan" => cmd_plan,
+            "dock" => cmd_dock,
+            "sweep" => cmd_sweep,
+            "study" => cmd_study,
+            "reliability" => cmd_reliability,
             "help" => {
                 say!("{USAGE}");
-                Ok(())
+                return Ok(());
             }
-            other => Err(Stop::Usage(format!("unknown command `{other}`"))),
-        });
+            other => return Err(Stop::Usage(format!("unknown command `{other}`"))),
+        };
+        command(&args).map_err(Stop::Failed)
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Stop::Usage(e)) => {
