@@ -32,6 +32,19 @@ fn assert_close(analytic: f64, numeric: f64, scale: f64, what: &str) {
     assert!(err < 1e-6, "{what}: analytic {analytic} numeric {numeric}");
 }
 
+/// Column `j` of the Jacobian of `g` at `v`, by a central difference of step `h`.
+fn central_difference<const D: usize>(
+    g: impl Fn(&SVector<f64, D>) -> State,
+    v: &SVector<f64, D>,
+    j: usize,
+    h: f64,
+) -> State {
+    let (mut vp, mut vm) = (*v, *v);
+    vp[j] += h;
+    vm[j] -= h;
+    (g(&vp) - g(&vm)) / (2.0 * h)
+}
+
 #[test]
 fn continuous_jacobians_match_finite_differences() {
     let m = Uuv::default();
@@ -43,23 +56,13 @@ fn continuous_jacobians_match_finite_differences() {
         let b = m.jacobian_u();
         let scale = a.amax().max(b.amax());
         for j in 0..8 {
-            let h = 1e-6;
-            let mut xp = x;
-            let mut xm = x;
-            xp[j] += h;
-            xm[j] -= h;
-            let d = (m.f(&xp, &u, &zero) - m.f(&xm, &u, &zero)) / (2.0 * h);
+            let d = central_difference(|x| m.f(x, &u, &zero), &x, j, 1e-6);
             for i in 0..8 {
                 assert_close(a[(i, j)], d[i], scale, &format!("A[{i},{j}]"));
             }
         }
         for j in 0..6 {
-            let h = 1e-3;
-            let mut up = u;
-            let mut um = u;
-            up[j] += h;
-            um[j] -= h;
-            let d = (m.f(&x, &up, &zero) - m.f(&x, &um, &zero)) / (2.0 * h);
+            let d = central_difference(|u| m.f(&x, u, &zero), &u, j, 1e-3);
             for i in 0..8 {
                 assert_close(b[(i, j)], d[i], scale, &format!("B[{i},{j}]"));
             }
@@ -78,23 +81,13 @@ fn rk4_jacobians_match_finite_differences() {
         let (_, ax, bu) = m.rk4_with_jacobians(&x, &u, &tau_d, h);
         let scale = 1.0;
         for j in 0..8 {
-            let e = 1e-6;
-            let mut xp = x;
-            let mut xm = x;
-            xp[j] += e;
-            xm[j] -= e;
-            let d = (m.rk4(&xp, &u, &tau_d, h) - m.rk4(&xm, &u, &tau_d, h)) / (2.0 * e);
+            let d = central_difference(|x| m.rk4(x, &u, &tau_d, h), &x, j, 1e-6);
             for i in 0..8 {
                 assert_close(ax[(i, j)], d[i], scale, &format!("Ad[{i},{j}]"));
             }
         }
         for j in 0..6 {
-            let e = 1e-3;
-            let mut up = u;
-            let mut um = u;
-            up[j] += e;
-            um[j] -= e;
-            let d = (m.rk4(&x, &up, &tau_d, h) - m.rk4(&x, &um, &tau_d, h)) / (2.0 * e);
+            let d = central_difference(|u| m.rk4(&x, u, &tau_d, h), &u, j, 1e-3);
             // Bd entries are ~1e-4 (h / M); scale by that so 1e-6 stays relative.
             for i in 0..8 {
                 assert_close(bu[(i, j)], d[i], bu.amax(), &format!("Bd[{i},{j}]"));
