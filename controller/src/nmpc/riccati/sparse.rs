@@ -17,9 +17,10 @@
 //! (`tr_mul`, an 8-long dot per entry) the pairs `(u_r c_r + u_{r+4} c_{r+4})`,
 //! `r = 0..4`, in turn (a pair with one zero coefficient is summed whole). A
 //! skipped term is a zero product, and adding a zero leaves a sum unchanged, so
-//! the results are bit-identical to the dense ones (up to the sign of an exact zero, which no
-//! later step reads: checked end to end, every `etqmpc dock` CSV is unchanged).
-//! A NaN or an infinity counts as nonzero, so a breakdown still shows.
+//! the results are bit-identical to the dense ones (up to the sign of an exact
+//! zero, which no later step reads: checked end to end, every `etqmpc dock` CSV
+//! is unchanged). A NaN or an infinity counts as nonzero, so a breakdown still
+//! shows.
 
 use nalgebra::SMatrix;
 
